@@ -1,0 +1,42 @@
+//! Command-line front end: one file per subcommand. Raw flags become a plan before any work.
+
+mod robot_info;
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+pub use robot_info::RobotArgs;
+
+/// What a finished command reports to `main`, which turns it into the exit code.
+pub enum Outcome {
+    /// Everything ran and every threshold held (exit 0).
+    Pass,
+}
+
+#[derive(Debug, Parser)]
+#[command(name = "mimic", version, about = "Humanoid-robot motion from video and mocap, validated in physics")]
+pub struct Cli {
+    /// A TOML config file (defaults documented in docs/config.md).
+    #[arg(long, global = true, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override any config key, e.g. `--set robot.name=unitree_g1` (repeatable).
+    #[arg(long = "set", global = true, value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Facts about the robot model: joints, limits, feet, mass.
+    Robot(RobotArgs),
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
+    let config = mimic::config::Config::load(cli.config.as_deref(), &cli.overrides)?;
+    match cli.command {
+        Command::Robot(args) => robot_info::run(args, &config),
+    }
+}

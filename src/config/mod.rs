@@ -1,0 +1,5 @@
+//! The tool's configuration: TOML with documented defaults, any key overridable from the CLI.
+
+mod config;
+
+pub use config::{Config, ConfigError, RobotSection};

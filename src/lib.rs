@@ -1,0 +1,10 @@
+//! mimic: humanoid-robot motion from video and motion capture.
+//!
+//! Pipeline stages live in their own modules and data flows one way (see ARCHITECTURE.md):
+//! `robot` (URDF kinematics), `sim` (the MuJoCo bridge), `config` (TOML config with overrides),
+//! `project` (where the project's folders are).
+
+pub mod config;
+pub mod project;
+pub mod robot;
+pub mod sim;

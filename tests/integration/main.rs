@@ -1,0 +1,7 @@
+//! mimic's integration tests: one binary, one module per area.
+
+mod common;
+mod robot_errors;
+mod robot_jacobian;
+mod robot_vs_mujoco;
+mod cli_robot;
