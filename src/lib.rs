@@ -4,7 +4,9 @@
 //! `robot` (URDF kinematics), `sim` (the MuJoCo bridge), `config` (TOML config with overrides),
 //! `project` (where the project's folders are).
 
+pub mod body;
 pub mod config;
+pub mod io;
 pub mod project;
 pub mod robot;
 pub mod sim;

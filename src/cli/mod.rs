@@ -1,11 +1,13 @@
 //! Command-line front end: one file per subcommand. Raw flags become a plan before any work.
 
+mod inspect;
 mod robot_info;
 
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+pub use inspect::InspectArgs;
 pub use robot_info::RobotArgs;
 
 /// What a finished command reports to `main`, which turns it into the exit code.
@@ -31,6 +33,8 @@ pub struct Cli {
 pub enum Command {
     /// Facts about the robot model: joints, limits, feet, mass.
     Robot(RobotArgs),
+    /// What an input file holds: kind, fps, frames, people, joints, height, duration, distance.
+    Inspect(InspectArgs),
 }
 
 /// Runs the parsed command line.
@@ -38,5 +42,6 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     let config = mimic::config::Config::load(cli.config.as_deref(), &cli.overrides)?;
     match cli.command {
         Command::Robot(args) => robot_info::run(args, &config),
+        Command::Inspect(args) => inspect::run(args, &config),
     }
 }

@@ -24,6 +24,27 @@ pub enum ConfigError {
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
     pub robot: RobotSection,
+    pub input: InputSection,
+}
+
+/// How inputs are read.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InputSection {
+    /// Frame rate mocap is resampled to (Hz; default 30: the Unitree/BeyondMimic trajectory rate).
+    pub fps: f64,
+    /// Length unit of BVH files: "auto" (default; inferred from the rest-pose height), m, cm, mm, inch.
+    pub units: String,
+    /// ASF skeleton for an AMC file (default "": `NN.asf` beside `NN_MM.amc`).
+    pub asf: String,
+    /// Capture rate of AMC files, which do not store it (Hz; default 120: the CMU database's rate).
+    pub amc_fps: f64,
+}
+
+impl Default for InputSection {
+    fn default() -> Self {
+        Self { fps: 30.0, units: "auto".into(), asf: String::new(), amc_fps: 120.0 }
+    }
 }
 
 /// Which robot to use.

@@ -2,4 +2,4 @@
 
 mod config;
 
-pub use config::{Config, ConfigError, RobotSection};
+pub use config::{Config, ConfigError, InputSection, RobotSection};

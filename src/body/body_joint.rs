@@ -1,0 +1,133 @@
+//! The canonical body-joint set every source maps onto, and how a source provides each joint.
+
+use serde::Serialize;
+
+/// The body joints used downstream (retargeting, contacts, metrics), independent of the source rig.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BodyJoint {
+    Pelvis,
+    Spine,
+    Chest,
+    Neck,
+    Head,
+    LeftHip,
+    RightHip,
+    LeftKnee,
+    RightKnee,
+    LeftAnkle,
+    RightAnkle,
+    LeftHeel,
+    RightHeel,
+    LeftToe,
+    RightToe,
+    LeftShoulder,
+    RightShoulder,
+    LeftElbow,
+    RightElbow,
+    LeftWrist,
+    RightWrist,
+}
+
+impl BodyJoint {
+    pub const ALL: [BodyJoint; 21] = [
+        BodyJoint::Pelvis,
+        BodyJoint::Spine,
+        BodyJoint::Chest,
+        BodyJoint::Neck,
+        BodyJoint::Head,
+        BodyJoint::LeftHip,
+        BodyJoint::RightHip,
+        BodyJoint::LeftKnee,
+        BodyJoint::RightKnee,
+        BodyJoint::LeftAnkle,
+        BodyJoint::RightAnkle,
+        BodyJoint::LeftHeel,
+        BodyJoint::RightHeel,
+        BodyJoint::LeftToe,
+        BodyJoint::RightToe,
+        BodyJoint::LeftShoulder,
+        BodyJoint::RightShoulder,
+        BodyJoint::LeftElbow,
+        BodyJoint::RightElbow,
+        BodyJoint::LeftWrist,
+        BodyJoint::RightWrist,
+    ];
+
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            BodyJoint::Pelvis => "pelvis",
+            BodyJoint::Spine => "spine",
+            BodyJoint::Chest => "chest",
+            BodyJoint::Neck => "neck",
+            BodyJoint::Head => "head",
+            BodyJoint::LeftHip => "left_hip",
+            BodyJoint::RightHip => "right_hip",
+            BodyJoint::LeftKnee => "left_knee",
+            BodyJoint::RightKnee => "right_knee",
+            BodyJoint::LeftAnkle => "left_ankle",
+            BodyJoint::RightAnkle => "right_ankle",
+            BodyJoint::LeftHeel => "left_heel",
+            BodyJoint::RightHeel => "right_heel",
+            BodyJoint::LeftToe => "left_toe",
+            BodyJoint::RightToe => "right_toe",
+            BodyJoint::LeftShoulder => "left_shoulder",
+            BodyJoint::RightShoulder => "right_shoulder",
+            BodyJoint::LeftElbow => "left_elbow",
+            BodyJoint::RightElbow => "right_elbow",
+            BodyJoint::LeftWrist => "left_wrist",
+            BodyJoint::RightWrist => "right_wrist",
+        }
+    }
+}
+
+/// Where a source gets one canonical joint from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum JointSource {
+    /// A joint of the source skeleton.
+    Joint(usize),
+    /// Sources without a heel joint: the ankle dropped along the world vertical to the toe's
+    /// height (exact for a flat foot; a documented approximation otherwise).
+    HeelBelowAnkle { ankle: usize, toe: usize },
+}
+
+/// For each [`BodyJoint`] (by index), its source in the skeleton, if the source has it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CanonicalMap {
+    pub sources: [Option<JointSource>; 21],
+}
+
+impl CanonicalMap {
+    /// Builds a map from (canonical joint, source joint name) pairs; names must exist in `skeleton`.
+    /// Heels not listed are derived from ankle and toe.
+    pub fn from_names(
+        skeleton: &super::Skeleton,
+        pairs: &[(BodyJoint, &str)],
+    ) -> Result<Self, super::BodyError> {
+        let mut sources = [None; 21];
+        for (joint, name) in pairs {
+            sources[joint.index()] = Some(JointSource::Joint(skeleton.require(name)?));
+        }
+        for (heel, ankle, toe) in [
+            (BodyJoint::LeftHeel, BodyJoint::LeftAnkle, BodyJoint::LeftToe),
+            (BodyJoint::RightHeel, BodyJoint::RightAnkle, BodyJoint::RightToe),
+        ] {
+            if sources[heel.index()].is_none() {
+                if let (Some(JointSource::Joint(a)), Some(JointSource::Joint(t))) =
+                    (sources[ankle.index()], sources[toe.index()])
+                {
+                    sources[heel.index()] = Some(JointSource::HeelBelowAnkle { ankle: a, toe: t });
+                }
+            }
+        }
+        Ok(Self { sources })
+    }
+
+    pub fn get(&self, joint: BodyJoint) -> Option<JointSource> {
+        self.sources[joint.index()]
+    }
+}

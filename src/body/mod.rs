@@ -1,0 +1,16 @@
+//! The human rig: named joint trees, world-space motion, FK from local rotations and offsets,
+//! the canonical body-joint set, and per-track bone locking.
+
+mod body_error;
+mod body_joint;
+mod human_motion;
+pub mod mhr;
+pub mod rig;
+mod skeleton;
+mod track_lock;
+
+pub use body_error::BodyError;
+pub use body_joint::{BodyJoint, CanonicalMap, JointSource};
+pub use human_motion::{HumanMotion, median};
+pub use skeleton::Skeleton;
+pub use track_lock::{LockReport, bone_lengths, lock_bones};

@@ -1,0 +1,131 @@
+//! `mimic inspect <file>...`: what an input holds (kind, rate, frames, people, joints, height,
+//! duration, distance, and for 3DB the camera facts and per-track locking figures).
+
+use std::path::PathBuf;
+
+use clap::Args;
+use serde_json::json;
+
+use mimic::body::{BodyJoint, lock_bones};
+use mimic::config::Config;
+use mimic::io::{MotionInput, read_input, sam3d};
+
+use super::Outcome;
+
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// Input file(s): .bvh, .amc, a mimic 3DB sequence .npz, or 3DB person .npz files of one frame.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// ASF skeleton for an .amc input (default: NN.asf beside NN_MM.amc).
+    #[arg(long, value_name = "FILE")]
+    pub asf: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: InspectArgs, config: &Config) -> anyhow::Result<Outcome> {
+    let mut input = config.input.clone();
+    if let Some(asf) = &args.asf {
+        input.asf = asf.to_string_lossy().into_owned();
+    }
+    let report = match read_input(&args.inputs, &input)? {
+        MotionInput::Mocap(m) => {
+            let (_, lock) = lock_bones(&m)?;
+            let feet_min: Vec<f64> = (0..m.n_frames)
+                .filter_map(|f| {
+                    [BodyJoint::LeftToe, BodyJoint::RightToe, BodyJoint::LeftHeel, BodyJoint::RightHeel]
+                        .iter()
+                        .filter_map(|&j| m.canonical_position(f, j).map(|p| p.z))
+                        .reduce(f64::min)
+                })
+                .collect();
+            let mut sorted = feet_min.clone();
+            json!({
+                "kind": m.kind,
+                "fps": m.fps,
+                "frames": m.n_frames,
+                "people": 1,
+                "joints": m.n_joints(),
+                "frame": "world, Z up, metres",
+                "head_joint_height_m": m.head_joint_height_m(Some(0.0)),
+                "subject_height_m": m.stature_estimate_m(Some(0.0)),
+                "duration_s": m.duration_s(),
+                "distance_travelled_m": m.distance_travelled_m(),
+                "lowest_foot_point_median_m": mimic::body::median(&mut sorted),
+                "locking": { "mean_joint_displacement_m": lock.mean_joint_displacement_m, "bone_length_cv_before": lock.bone_length_cv_before },
+            })
+        }
+        MotionInput::Sam3d(seq) => {
+            let tracks = seq.tracks();
+            let all: Vec<&sam3d::Sam3dPerson> = seq.detections.iter().map(|d| &d.person).collect();
+            let recovered = sam3d::recover_intrinsics(&all);
+            let focal: Vec<f64> = seq.detections.iter().filter_map(|d| d.person.focal_length()).collect();
+            let mut per_track = Vec::new();
+            for (id, dets) in &tracks {
+                let Some(motion) = sam3d::track_motion(dets, seq.fps) else { continue };
+                let (_, lock) = lock_bones(&motion)?;
+                let identity = sam3d::track_identity(dets);
+                per_track.push(json!({
+                    "track": id,
+                    "frames": dets.len(),
+                    "first_frame": dets[0].frame_index,
+                    "camera_distance_m": dets[0].person.cam_t().norm(),
+                    "head_joint_height_m": motion.head_joint_height_m(None),
+                    "subject_height_m": motion.stature_estimate_m(None),
+                    "distance_travelled_m": motion.distance_travelled_m(),
+                    "locking": { "mean_joint_displacement_m": lock.mean_joint_displacement_m, "bone_length_cv_before": lock.bone_length_cv_before },
+                    "identity_shape_params_norm": identity.map(|i| i.shape_params.iter().map(|v| v * v).sum::<f64>().sqrt()),
+                }));
+            }
+            json!({
+                "kind": "sam3d_body",
+                "fps": seq.fps,
+                "frames": seq.n_frames,
+                "people": tracks.len(),
+                "detections": seq.detections.len(),
+                "joints": 127,
+                "frame": "camera (OpenCV: x right, y down, z forward), metres",
+                "duration_s": if seq.n_frames > 1 { (seq.n_frames - 1) as f64 / seq.fps } else { 0.0 },
+                "camera": {
+                    "image_size_px": if seq.image_width_px > 0 { json!([seq.image_width_px, seq.image_height_px]) } else { json!(null) },
+                    "focal_length_px": focal.first(),
+                    "recovered_from_keypoints": recovered,
+                },
+                "tracks": per_track,
+            })
+        }
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_text(&report, 0);
+    }
+    Ok(Outcome::Pass)
+}
+
+fn print_text(v: &serde_json::Value, indent: usize) {
+    let pad = " ".repeat(indent);
+    if let Some(map) = v.as_object() {
+        for (k, val) in map {
+            match val {
+                serde_json::Value::Object(_) => {
+                    println!("{pad}{k}:");
+                    print_text(val, indent + 2);
+                }
+                serde_json::Value::Array(items) if items.iter().any(|i| i.is_object()) => {
+                    println!("{pad}{k}:");
+                    for item in items {
+                        println!("{pad}  -");
+                        print_text(item, indent + 4);
+                    }
+                }
+                serde_json::Value::Number(n) if n.as_f64().map(|x| x.fract() != 0.0).unwrap_or(false) => {
+                    println!("{pad}{k}: {:.4}", n.as_f64().unwrap_or(0.0));
+                }
+                _ => println!("{pad}{k}: {val}"),
+            }
+        }
+    }
+}

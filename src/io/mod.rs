@@ -1,0 +1,14 @@
+//! Readers and writers: 3DB outputs and mimic's 3DB sequence file, BVH, ASF/AMC, NumPy arrays.
+
+pub mod asf_amc;
+pub mod bvh;
+mod io_error;
+mod length_unit;
+mod motion_input;
+pub mod np_array;
+pub mod sam3d;
+
+pub use io_error::IoError;
+pub use length_unit::LengthUnit;
+pub use motion_input::{KINDS, MotionInput, read_input};
+pub use sam3d::{Sam3dDetection, Sam3dPerson, Sam3dSequence};
