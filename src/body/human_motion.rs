@@ -65,7 +65,8 @@ impl HumanMotion {
         Ok(())
     }
 
-    /// Resamples to `fps` by linear interpolation of positions and slerp of rotations
+    /// Resamples to `fps`: with rotations, slerp of local rotations and FK (bones stay rigid);
+    /// position-only sources, linear interpolation of positions
     /// (frame k of the output sits at t = k / fps; the last output frame is at or before the end).
     pub fn resampled(&self, fps: f64) -> Result<HumanMotion, BodyError> {
         if !(fps.is_finite() && fps > 0.0) {
@@ -82,18 +83,30 @@ impl HumanMotion {
         let mut positions = Vec::with_capacity(out_frames * n);
         let mut rotations = self.rotations.as_ref().map(|_| Vec::with_capacity(out_frames * n));
         for k in 0..out_frames {
-            let src = k as f64 / fps * self.fps;
+            let src = k as f64 * self.fps / fps;
+            let near = src.round();
+            let src = if (src - near).abs() < 1e-9 { near } else { src };
             let i0 = (src.floor() as usize).min(self.n_frames - 1);
             let i1 = (i0 + 1).min(self.n_frames - 1);
             let a = src - i0 as f64;
-            for j in 0..n {
-                positions.push(self.position(i0, j).lerp(&self.position(i1, j), a));
-            }
-            if let (Some(out), Some(rot)) = (rotations.as_mut(), self.rotations.as_ref()) {
-                for j in 0..n {
-                    let r0 = rot[i0 * n + j];
-                    let r1 = rot[i1 * n + j];
-                    out.push(r0.try_slerp(&r1, a, 1e-12).unwrap_or(r0));
+            match (rotations.as_mut(), self.rotations.as_ref()) {
+                (Some(out), Some(rot)) => {
+                    // interpolate in the rig's local space so bones stay rigid:
+                    // slerp local rotations, lerp offsets (equal for rigid rigs), then FK
+                    let l0 = super::rig::local_pose(&self.skeleton, self.frame_positions(i0), &rot[i0 * n..(i0 + 1) * n]);
+                    let l1 = super::rig::local_pose(&self.skeleton, self.frame_positions(i1), &rot[i1 * n..(i1 + 1) * n]);
+                    let pose = super::rig::LocalPose {
+                        local_rotations: l0.local_rotations.iter().zip(&l1.local_rotations).map(|(r0, r1)| r0.try_slerp(r1, a, 1e-12).unwrap_or(*r0)).collect(),
+                        offsets: l0.offsets.iter().zip(&l1.offsets).map(|(o0, o1)| o0.lerp(o1, a)).collect(),
+                    };
+                    let (p, r) = super::rig::forward(&self.skeleton, &pose);
+                    positions.extend(p);
+                    out.extend(r);
+                }
+                _ => {
+                    for j in 0..n {
+                        positions.push(self.position(i0, j).lerp(&self.position(i1, j), a));
+                    }
                 }
             }
         }

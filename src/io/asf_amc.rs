@@ -112,7 +112,10 @@ fn read_asf(path: &Path) -> Result<Asf, IoError> {
                         "name" if words.len() > 1 => b.name = words[1].to_string(),
                         "direction" if words.len() >= 4 => {
                             let v = nums(path, line, &words[1..4])?;
-                            b.direction = Vector3::new(v[0], v[1], v[2]);
+                            // written to 6 digits; normalise so `length` is the bone length
+                            b.direction = Vector3::new(v[0], v[1], v[2])
+                                .try_normalize(1e-12)
+                                .ok_or_else(|| syntax(path, line, "bone direction is zero"))?;
                         }
                         "length" if words.len() > 1 => b.length = nums(path, line, &words[1..2])?[0],
                         "axis" if words.len() >= 5 => {

@@ -5,3 +5,5 @@ mod robot_errors;
 mod robot_jacobian;
 mod robot_vs_mujoco;
 mod cli_robot;
+mod human_in;
+mod human_in_errors;
