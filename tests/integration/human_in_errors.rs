@@ -60,14 +60,14 @@ fn nan_in_bvh_motion_names_the_frame() {
 
 #[test]
 fn bvh_of_unknown_units_asks_for_the_unit() {
-    let (_, text) = walk_bvh();
-    // scale the rest pose by 1000 (km-ish nonsense): no unit fits a human height
-    let scaled = text.replace("OFFSET 0 93.9241 -3", "OFFSET 0 93924.1 -3");
-    let err = bvh::parse_bvh(&scaled, &PathBuf::from("u.bvh"), None).unwrap_err();
+    // a 500 m (in any unit mimic knows) tall two-joint rig fits no human height
+    let text = "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n JOINT Head\n {\n  OFFSET 0 500000 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 1 0\n  }\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.033333\n0 0 0 0 0 0\n";
+    let err = bvh::parse_bvh(text, &PathBuf::from("u.bvh"), None).err().expect("units cannot be inferred");
     assert!(matches!(err, IoError::Units { .. }), "{err}");
-    assert!(err.to_string().contains("input.units"), "{err}");
-    // and the explicit unit is honoured
-    assert!(bvh::parse_bvh(&scaled, &PathBuf::from("u.bvh"), Some(mimic::io::LengthUnit::Cm)).is_ok());
+    assert!(err.to_string().contains("input.units") && err.to_string().contains("u.bvh"), "{err}");
+    // with the unit given, the reader gets past units (and then asks for the body joints it lacks)
+    let err = bvh::parse_bvh(text, &PathBuf::from("u.bvh"), Some(mimic::io::LengthUnit::Mm)).err().expect("no legs");
+    assert!(err.to_string().contains("left_hip"), "{err}");
 }
 
 #[test]
