@@ -275,3 +275,43 @@ fn asf_is_found_beside_the_amc() {
     assert_eq!(asf_amc::default_asf_for(&amc).unwrap(), shared().join("mocap/cmu/02.asf"));
     let _ = bvh::read_bvh; // reader API used by the error tests
 }
+
+#[test]
+fn sam3d_dump_writer_output_is_read_back_by_mimic() {
+    // tools/sam3d_dump.py's writing path with a stand-in estimator returning the real samples.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("seq.npz");
+    let tools = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tools");
+    let script = format!(
+        r#"
+import sys, numpy as np
+sys.path.insert(0, r'{tools}')
+from sam3d_dump import SequenceWriter
+people = [dict(np.load(r'{data}/sam3d_body/img_subj0%d.npz' % i)) for i in range(4)]
+class StandIn:
+    def process_one_image(self, img):
+        return people[:2] if img == 0 else ([] if img == 1 else people)
+est = StandIn()
+w = SequenceWriter(24.0, (1920, 890))
+for f in range(3):
+    w.add_frame(f, est.process_one_image(f))
+w.write(r'{out}')
+"#,
+        tools = tools.display(),
+        data = shared().display(),
+        out = out.display()
+    );
+    let py = crate::common::paths().venv_dir().join("bin/python");
+    let status = std::process::Command::new(py).arg("-c").arg(script).status().unwrap();
+    assert!(status.success());
+    let seq = Sam3dSequence::read(&out).unwrap();
+    assert_eq!((seq.n_frames, seq.detections.len()), (3, 6));
+    assert_eq!(seq.detections.iter().filter(|d| d.frame_index == 1).count(), 0, "frame 1 had nobody");
+    assert_eq!((seq.image_width_px, seq.image_height_px), (1920, 890));
+    assert!((seq.fps - 24.0).abs() < 1e-12);
+    let original = Sam3dPerson::read_npz(&shared().join("sam3d_body/img_subj03.npz")).unwrap();
+    let last = &seq.detections[5];
+    assert_eq!((last.frame_index, last.person_index), (2, 3));
+    assert_eq!(last.person.get("pred_joint_coords"), original.get("pred_joint_coords"));
+    assert!(!last.person.arrays.contains_key("pred_vertices"), "vertices are dropped by default");
+}
