@@ -4,14 +4,14 @@
 //! Run: `cargo bench --bench human_motion` (needs ../shared/data).
 
 use std::hint::black_box;
-use std::path::PathBuf;
 use std::time::Instant;
 
 use mimic::body::lock_bones;
 use mimic::io::bvh;
 
 fn main() {
-    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/mocap/bandai_namco/dataset-1_walk_normal_001.bvh");
+    let shared = mimic::project::ProjectPaths::discover().ok().and_then(|p| p.shared_data()).expect("shared data (set MIMIC_SHARED_DATA)");
+    let src = shared.join("mocap/bandai_namco/dataset-1_walk_normal_001.bvh");
     let text = std::fs::read_to_string(&src).expect("shared Bandai walk BVH");
     let (head, motion) = text.split_at(text.find("MOTION").unwrap());
     let rows: Vec<&str> = motion.lines().skip(3).filter(|l| !l.trim().is_empty()).collect();

@@ -52,6 +52,20 @@ impl ProjectPaths {
         dir.join("robots").is_dir() && dir.join("sim").join("mimic_sim").is_dir()
     }
 
+    /// The shared real test material (videos, mocap, 3DB outputs), read by path and never
+    /// committed: `MIMIC_SHARED_DATA` if set, else `shared/data` beside the checkout or any of
+    /// its ancestors, else this workplace's `/work/shared/data`.
+    pub fn shared_data(&self) -> Option<PathBuf> {
+        if let Some(p) = std::env::var_os("MIMIC_SHARED_DATA") {
+            return Some(PathBuf::from(p));
+        }
+        self.root
+            .ancestors()
+            .map(|a| a.join("shared").join("data"))
+            .chain(std::iter::once(PathBuf::from("/work/shared/data")))
+            .find(|p| p.is_dir())
+    }
+
     pub fn robots_dir(&self) -> PathBuf {
         self.root.join("robots")
     }

@@ -8,9 +8,9 @@ use mimic::config::InputSection;
 use mimic::io::{MotionInput, Sam3dPerson, Sam3dSequence, Sam3dDetection, asf_amc, bvh, read_input, sam3d};
 
 pub fn shared() -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
-    assert!(p.is_dir(), "the shared test data folder {} is missing", p.display());
-    p
+    crate::common::paths()
+        .shared_data()
+        .expect("the shared test data folder (../shared/data) is missing; set MIMIC_SHARED_DATA=/path/to/shared/data")
 }
 
 fn samples() -> Vec<Sam3dPerson> {
