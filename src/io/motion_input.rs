@@ -44,10 +44,13 @@ pub fn read_input(paths: &[PathBuf], options: &InputSection) -> Result<MotionInp
             resample(asf_amc::read_asf_amc(&asf, first, options.amc_fps)?, first)
         }
         "npz" => {
-            if paths.len() == 1 {
-                if let Ok(seq) = Sam3dSequence::read(first) {
-                    return Ok(MotionInput::Sam3d(seq));
-                }
+            // a sequence file carries its version key; decide by it so a bad sequence reports
+            // its own error instead of a person-schema one
+            let is_sequence = super::np_array::open_npz(first)?
+                .array_names()
+                .any(|n| n == "mimic_sam3d_sequence_version");
+            if is_sequence {
+                return Ok(MotionInput::Sam3d(Sam3dSequence::read(first)?));
             }
             let mut detections = Vec::new();
             for (i, p) in paths.iter().enumerate() {

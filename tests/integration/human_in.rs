@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use mimic::body::{BodyJoint, bone_lengths, lock_bones, mhr, rig};
 use mimic::config::InputSection;
-use mimic::io::{MotionInput, Sam3dPerson, Sam3dSequence, Sam3dDetection, asf_amc, bvh, read_input, sam3d};
+use mimic::io::{MotionInput, Sam3dPerson, Sam3dSequence, Sam3dDetection, asf_amc, read_input, sam3d};
 
 pub fn shared() -> PathBuf {
     crate::common::paths()
@@ -273,7 +273,6 @@ fn sequence_file_round_trips_every_key() {
 fn asf_is_found_beside_the_amc() {
     let amc = shared().join("mocap/cmu/02_03.amc");
     assert_eq!(asf_amc::default_asf_for(&amc).unwrap(), shared().join("mocap/cmu/02.asf"));
-    let _ = bvh::read_bvh; // reader API used by the error tests
 }
 
 #[test]
