@@ -181,10 +181,20 @@ impl HumanMotion {
         Some(ankle + shank + thigh + hip_drop + trunk)
     }
 
-    /// Stature estimate (m): head-joint height / 0.87, the chin height's share of stature in
-    /// standard anthropometric tables (Drillis & Contini); mocap head joints sit near it.
+    /// Stature estimate (m): head-joint height / the head joint's share of stature in standard
+    /// anthropometric tables (Drillis & Contini): 0.87 (chin level) for mocap rigs, whose head
+    /// joint sits at the top of the neck; 0.936 (eye level) for SMPL-family rigs, whose head
+    /// joint sits mid-head between the ears.
     pub fn stature_estimate_m(&self, floor_z: Option<f64>) -> Option<f64> {
-        self.head_joint_height_m(floor_z).map(|h| h / 0.87)
+        self.head_joint_height_m(floor_z).map(|h| h / self.head_joint_stature_ratio())
+    }
+
+    /// See [`Self::stature_estimate_m`].
+    pub fn head_joint_stature_ratio(&self) -> f64 {
+        match self.kind.as_str() {
+            "omomo" | "smplh_joints" => 0.936,
+            _ => 0.87,
+        }
     }
 }
 

@@ -39,11 +39,16 @@ pub struct InputSection {
     pub asf: String,
     /// Capture rate of AMC files, which do not store it (Hz; default 120: the CMU database's rate).
     pub amc_fps: f64,
+    /// Frame rate of OMOMO `.pt` clips, which do not store it (Hz; default 30: OMOMO's published rate).
+    pub omomo_fps: f64,
+    /// Frame rate of joint-position `.npy` files, which do not store it (Hz; default 120: the
+    /// holosoma climbing captures' rate).
+    pub npy_fps: f64,
 }
 
 impl Default for InputSection {
     fn default() -> Self {
-        Self { fps: 30.0, units: "auto".into(), asf: String::new(), amc_fps: 120.0 }
+        Self { fps: 30.0, units: "auto".into(), asf: String::new(), amc_fps: 120.0, omomo_fps: 30.0, npy_fps: 120.0 }
     }
 }
 

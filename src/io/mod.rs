@@ -1,12 +1,14 @@
-//! Readers and writers: 3DB outputs and mimic's 3DB sequence file, BVH, ASF/AMC, NumPy arrays.
+//! Readers and writers: 3DB outputs and mimic's 3DB sequence file, BVH, ASF/AMC, NumPy arrays, the holosoma demo motions (OMOMO torch tensors, climb .npy).
 
 pub mod asf_amc;
 pub mod bvh;
+pub mod holosoma;
 mod io_error;
 mod length_unit;
 mod motion_input;
 pub mod np_array;
 pub mod sam3d;
+pub mod torch_tensor;
 
 pub use io_error::IoError;
 pub use length_unit::LengthUnit;

@@ -16,7 +16,7 @@ pub enum MotionInput {
 }
 
 /// The input kinds mimic reads, by file name ending.
-pub const KINDS: [&str; 4] = [".bvh", ".amc (with .asf)", ".npz (3DB person or mimic.sam3d_sequence)", "several 3DB person .npz (one frame)"];
+pub const KINDS: [&str; 6] = [".bvh", ".amc (with .asf)", ".pt (OMOMO, torch.save)", ".npy (T, 53|52, 3) joint positions", ".npz (3DB person or mimic.sam3d_sequence)", "several 3DB person .npz (one frame)"];
 
 /// Reads one input (or several single-person 3DB files forming one frame).
 pub fn read_input(paths: &[PathBuf], options: &InputSection) -> Result<MotionInput, IoError> {
@@ -43,6 +43,8 @@ pub fn read_input(paths: &[PathBuf], options: &InputSection) -> Result<MotionInp
             };
             resample(asf_amc::read_asf_amc(&asf, first, options.amc_fps)?, first)
         }
+        "pt" => resample(super::holosoma::read_omomo_pt(first, options.omomo_fps)?, first),
+        "npy" => resample(super::holosoma::read_joint_npy(first, options.npy_fps)?, first),
         "npz" => {
             // a sequence file carries its version key; decide by it so a bad sequence reports
             // its own error instead of a person-schema one

@@ -7,3 +7,4 @@ mod robot_vs_mujoco;
 mod cli_robot;
 mod human_in;
 mod human_in_errors;
+mod holosoma_in;
