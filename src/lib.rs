@@ -10,3 +10,4 @@ pub mod io;
 pub mod project;
 pub mod robot;
 pub mod sim;
+pub mod validate;

@@ -15,6 +15,7 @@ fn main() -> std::process::ExitCode {
     };
     match cli::run(parsed) {
         Ok(cli::Outcome::Pass) => std::process::ExitCode::SUCCESS,
+        Ok(cli::Outcome::ThresholdsFailed) => std::process::ExitCode::from(1),
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::ExitCode::from(2)

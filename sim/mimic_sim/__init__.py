@@ -5,5 +5,6 @@ quaternions in MuJoCo order **wxyz**; qpos = [root xyz, root quat wxyz, 29 joint
 """
 
 from .scene import RobotScene, load_scene
+from .validator import Validator, load_validator
 
-__all__ = ["RobotScene", "load_scene"]
+__all__ = ["RobotScene", "load_scene", "Validator", "load_validator"]

@@ -1,5 +1,6 @@
 //! Command-line front end: one file per subcommand. Raw flags become a plan before any work.
 
+mod check;
 mod inspect;
 mod robot_info;
 
@@ -7,6 +8,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+pub use check::CheckArgs;
 pub use inspect::InspectArgs;
 pub use robot_info::RobotArgs;
 
@@ -14,6 +16,8 @@ pub use robot_info::RobotArgs;
 pub enum Outcome {
     /// Everything ran and every threshold held (exit 0).
     Pass,
+    /// Everything ran but a threshold failed (exit 1).
+    ThresholdsFailed,
 }
 
 #[derive(Debug, Parser)]
@@ -35,6 +39,8 @@ pub enum Command {
     Robot(RobotArgs),
     /// What an input file holds: kind, fps, frames, people, joints, height, duration, distance.
     Inspect(InspectArgs),
+    /// Validate a G1 trajectory CSV in MuJoCo and rapier; writes report.json.
+    Check(CheckArgs),
 }
 
 /// Runs the parsed command line.
@@ -43,5 +49,6 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     match cli.command {
         Command::Robot(args) => robot_info::run(args, &config),
         Command::Inspect(args) => inspect::run(args, &config),
+        Command::Check(args) => check::run(args, &config),
     }
 }

@@ -25,6 +25,82 @@ pub enum ConfigError {
 pub struct Config {
     pub robot: RobotSection,
     pub input: InputSection,
+    pub validate: ValidateSection,
+}
+
+/// Physics validation: engines, contact definitions and pass/fail thresholds (docs/metrics.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ValidateSection {
+    /// Physics rate of the rollouts (Hz; default 500: the floor, 2 ms steps keep the
+    /// stiffest PD joint at ω·dt < 0.5).
+    pub physics_hz: f64,
+    /// Joint error at which a PD actuator reaches its torque limit (rad; default 0.1):
+    /// kp = actuatorfrcrange / this. Stiff enough that a held pose stands on PD alone.
+    pub pd_saturation_rad: f64,
+    /// Damping ratio on the motor's rotor inertia (default 2, BeyondMimic's): kd = 2ζ·√(kp·armature).
+    pub pd_damping_ratio: f64,
+    /// Natural frequency of the assist wrench on the pelvis (rad/s; default 10):
+    /// kp = m·ω², kd = 2·m·ω (force); angular gains with I = m·(0.25 m)².
+    pub assist_omega_rad_s: f64,
+    /// A sole point closer to the ground than this is in contact (m; default 0.005: 5 mm, the
+    /// G1 sole spheres' radius and the usual mocap contact tolerance).
+    pub contact_tolerance_m: f64,
+    /// A foot bears weight when its lowest point moves slower than this (m/s; default 0.3: a
+    /// swing foot moves at > 1 m/s, a planted foot at ~0).
+    pub stance_speed_m_per_s: f64,
+    /// … and sits within this height of the lower foot (m; default 0.03).
+    pub stance_height_band_m: f64,
+    /// Sliding above this counts in foot_sliding_fraction (mm/frame; default 10, holosoma's).
+    pub sliding_threshold_mm: f64,
+    /// Penetration deeper than this counts in penetration_fraction (mm; default 10, holosoma's).
+    pub penetration_threshold_mm: f64,
+    /// A robot–robot contact deeper than this is a self-collision (m; default 0.005).
+    pub self_collision_margin_m: f64,
+    /// Joint speed cap counted in `joint_speed_over_cap_frames` (rad/s; default 3π ≈ 9.42).
+    pub joint_speed_cap_rad_s: f64,
+    /// Free rollout falls when the pelvis is lower than this (m; default 0.5).
+    pub fall_height_m: f64,
+    /// … or farther than this from the reference pelvis (m; default 0.5).
+    pub fall_distance_m: f64,
+    /// Verdict: max p95 foot sliding (mm/frame; default 10).
+    pub max_sliding_p95_mm: f64,
+    /// Verdict: max penetration (mm; default 10).
+    pub max_penetration_mm: f64,
+    /// Verdict: max |median stance ground gap| (mm; default 20).
+    pub max_stance_gap_mm: f64,
+    /// Verdict: max joint-limit violations (count; default 0).
+    pub max_joint_limit_violations: i64,
+    /// Verdict: max self-collision frames (count; default 0).
+    pub max_self_collision_frames: i64,
+    /// Verdict: max mean assist force (fraction of m·g; default 0.1).
+    pub max_assist_mean_fraction: f64,
+}
+
+impl Default for ValidateSection {
+    fn default() -> Self {
+        Self {
+            physics_hz: 500.0,
+            pd_saturation_rad: 0.1,
+            pd_damping_ratio: 2.0,
+            assist_omega_rad_s: 10.0,
+            contact_tolerance_m: 0.005,
+            stance_speed_m_per_s: 0.3,
+            stance_height_band_m: 0.03,
+            sliding_threshold_mm: 10.0,
+            penetration_threshold_mm: 10.0,
+            self_collision_margin_m: 0.005,
+            joint_speed_cap_rad_s: 3.0 * std::f64::consts::PI,
+            fall_height_m: 0.5,
+            fall_distance_m: 0.5,
+            max_sliding_p95_mm: 10.0,
+            max_penetration_mm: 10.0,
+            max_stance_gap_mm: 20.0,
+            max_joint_limit_violations: 0,
+            max_self_collision_frames: 0,
+            max_assist_mean_fraction: 0.1,
+        }
+    }
 }
 
 /// How inputs are read.

@@ -2,6 +2,7 @@
 
 pub mod asf_amc;
 pub mod bvh;
+pub mod g1_csv;
 pub mod holosoma;
 mod io_error;
 mod length_unit;

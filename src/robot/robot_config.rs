@@ -19,9 +19,38 @@ pub struct RobotConfig {
     pub model: ModelFiles,
     pub limits: LimitsConfig,
     pub feet: Vec<FootConfig>,
+    pub physics: PhysicsConfig,
     /// Folder holding `robot.toml` (filled in by `load`, not read from the file).
     #[serde(skip)]
     pub config_dir: PathBuf,
+}
+
+/// What physics validation needs beyond the MJCF: names, rotor inertia, the standing pose.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsConfig {
+    pub ground_geom: String,
+    pub anchor_body: String,
+    pub end_effectors: Vec<String>,
+    pub motors: Vec<MotorGroup>,
+    /// Joint angles (rad) of the default standing pose; unlisted joints are 0.
+    pub standing_pose: std::collections::BTreeMap<String, f64>,
+}
+
+/// Joints driven by one motor type and its reflected rotor inertia (kg·m²).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotorGroup {
+    pub motor: String,
+    pub armature_kg_m2: f64,
+    pub joints: Vec<String>,
+}
+
+impl PhysicsConfig {
+    /// Armature of a joint, or `None` when no motor group lists it.
+    pub fn armature_of(&self, joint: &str) -> Option<f64> {
+        self.motors.iter().find(|m| m.joints.iter().any(|j| j == joint)).map(|m| m.armature_kg_m2)
+    }
 }
 
 /// Where the fetched model files come from (scripts/setup reads the same table).
@@ -111,6 +140,19 @@ impl RobotConfig {
     }
 
     /// Folder with the fetched model files.
+    /// The standing pose as a joint vector in config order; unknown joint names are an error.
+    pub fn standing_q(&self) -> Result<Vec<f64>, RobotError> {
+        let mut q = vec![0.0; self.joints.len()];
+        for (name, v) in &self.physics.standing_pose {
+            let i = self.joints.iter().position(|j| j == name).ok_or_else(|| RobotError::UnknownJoint {
+                name: name.clone(),
+                valid: self.joints.join(", "),
+            })?;
+            q[i] = *v;
+        }
+        Ok(q)
+    }
+
     pub fn model_dir(&self) -> PathBuf {
         self.config_dir.join(&self.model.dir)
     }

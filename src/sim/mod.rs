@@ -1,7 +1,9 @@
 //! The MuJoCo bridge: embedded Python (pyo3) running the project's `sim/mimic_sim` package.
 
 mod mujoco_bridge;
+mod physics_validator;
 mod sim_error;
 
 pub use mujoco_bridge::{MjJointInfo, MjModelInfo, MujocoBridge};
+pub use physics_validator::{Contact, FootGeom, FootShape, JointGains, MujocoValidator, Replay, Rollout};
 pub use sim_error::SimError;

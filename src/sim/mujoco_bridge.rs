@@ -46,12 +46,12 @@ pub struct MujocoBridge {
     pub mjcf_path: PathBuf,
 }
 
-fn call_err(call: &str) -> impl Fn(PyErr) -> SimError + '_ {
+pub(crate) fn call_err(call: &str) -> impl Fn(PyErr) -> SimError + '_ {
     move |e| SimError::Call { call: call.to_string(), reason: e.to_string() }
 }
 
 /// Makes the venv and `sim/` importable in the embedded interpreter (idempotent).
-fn prepare_python(py: Python<'_>, paths: &ProjectPaths) -> Result<(), SimError> {
+pub(crate) fn prepare_python(py: Python<'_>, paths: &ProjectPaths) -> Result<(), SimError> {
     let venv = paths.venv_dir();
     let site_dirs = paths.venv_site_packages();
     if site_dirs.is_empty() {

@@ -16,6 +16,8 @@ pub enum SimError {
     ModelLoad { path: PathBuf, reason: String },
     #[error("MuJoCo call `{call}` failed: {reason}")]
     Call { call: String, reason: String },
+    #[error("robot config: {reason}")]
+    Config { reason: String },
     #[error("MuJoCo returned {got} values for `{call}`, expected {expected}")]
     Shape { call: String, expected: usize, got: usize },
 }

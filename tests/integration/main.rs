@@ -8,3 +8,4 @@ mod cli_robot;
 mod human_in;
 mod human_in_errors;
 mod holosoma_in;
+mod validate_known;

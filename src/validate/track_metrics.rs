@@ -1,0 +1,120 @@
+//! The per-clip metrics, exactly as docs/metrics.md defines them, computed from the replay
+//! (MuJoCo contacts), the rapier distances, Rust FK and the two rollouts.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct MeanP95 {
+    pub mean: f64,
+    pub p95: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct MaxMean {
+    pub max: f64,
+    pub mean: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct MeanMax {
+    pub mean: f64,
+    pub max: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Median {
+    /// `null` when no frame has a weight-bearing foot.
+    pub median: Option<f64>,
+    pub samples: usize,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct LimitViolations {
+    pub count: usize,
+    pub max_rad: f64,
+    /// Whose limits were checked, e.g. "urdf (g1_29dof.urdf)".
+    pub limits: String,
+    /// Violations per joint name (only joints with any).
+    pub by_joint: BTreeMap<String, usize>,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Count {
+    pub count: usize,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TrackingSuccess {
+    pub phc: bool,
+    pub beyondmimic: bool,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct MaxOnly {
+    pub max: f64,
+}
+
+/// One MuJoCo/rapier contact-state disagreement.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Disagreement {
+    pub frame: usize,
+    pub foot: String,
+    /// Signed distances (mm); `null` = farther than the contact tolerance.
+    pub mujoco_mm: Option<f64>,
+    pub rapier_mm: Option<f64>,
+}
+
+/// report.json `tracks[].metrics`. Units in the names; mm and mm/frame at the given fps.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TrackMetrics {
+    pub foot_sliding_mm_per_frame: MeanP95,
+    pub foot_sliding_fraction: f64,
+    pub foot_contact_frames: usize,
+    pub penetration_mm: MaxMean,
+    pub penetration_fraction: f64,
+    pub stance_ground_gap_mm: Median,
+    pub joint_limit_violations: LimitViolations,
+    pub joint_velocity_violations: Count,
+    pub joint_speed_over_cap_frames: usize,
+    pub max_joint_speed_rad_s: f64,
+    pub self_collision_frames: usize,
+    pub self_collision_pairs: Vec<String>,
+    pub self_collision_max_depth_mm: f64,
+    pub jitter_m_per_s3: f64,
+    pub tracking_error_mm: MeanMax,
+    pub joint_rmse_rad: BTreeMap<String, f64>,
+    pub tracking_success: TrackingSuccess,
+    pub free_tracking_error_mm: MeanMax,
+    pub assist_force_fraction_of_weight: MeanMax,
+    pub assist_torque_fraction_of_weight_m: MeanMax,
+    pub free_rollout_s: f64,
+    pub free_rollout_fell: bool,
+    /// Sliding and foot penetration measured with rapier's contact states and depths.
+    pub rapier_foot_sliding_mm_per_frame: MeanP95,
+    pub rapier_foot_penetration_mm: MaxOnly,
+    pub rapier_contact_agreement: f64,
+    pub rapier_depth_diff_mm: MaxOnly,
+    pub rapier_disagreements: Vec<Disagreement>,
+}
+
+/// Mean of a slice (0 when empty).
+pub fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
+}
+
+/// Nearest-rank percentile (0 when empty): the smallest value with at least `p` % of samples ≤ it.
+pub fn percentile(v: &[f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let rank = ((p / 100.0) * s.len() as f64).ceil().max(1.0) as usize;
+    s[rank.min(s.len()) - 1]
+}
+
+pub fn max(v: &[f64]) -> f64 {
+    v.iter().copied().fold(0.0, f64::max)
+}
