@@ -9,3 +9,4 @@ mod human_in;
 mod human_in_errors;
 mod holosoma_in;
 mod validate_known;
+mod check_cli;
