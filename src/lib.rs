@@ -8,6 +8,7 @@ pub mod body;
 pub mod config;
 pub mod io;
 pub mod project;
+pub mod retarget;
 pub mod robot;
 pub mod sim;
 pub mod validate;

@@ -10,3 +10,4 @@ mod human_in_errors;
 mod holosoma_in;
 mod validate_known;
 mod check_cli;
+mod retarget_ik;

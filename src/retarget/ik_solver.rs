@@ -1,0 +1,169 @@
+//! Whole-body IK on mimic's own kinematics: pose tasks on points of links, hard joint box limits.
+//!
+//! Each iteration solves the damped, weighted least-squares step
+//!   (JᵀWJ + λ²I + w_p·P) Δ = JᵀW e + w_p·P (q_posture − q),
+//! with J the stacked task Jacobians (rows: point linear velocity, link angular velocity, world),
+//! e the task errors (target − current position; rotation vector of R_target·Rᵀ), W the task
+//! weights and P selecting the joint columns (posture regularisation). Joints at a limit whose
+//! step points outward are frozen and the step re-solved (an active set), then the step is
+//! clamped into the box, so limits are never violated. The root is updated on SE(3): translation
+//! += Δ_lin, rotation = exp(Δ_ang)·R.
+
+use nalgebra::{DMatrix, DVector, Isometry3, UnitQuaternion, Vector3};
+
+use crate::robot::{LinkId, RobotModel};
+
+/// One pose task: a point on a link should reach a world position (and the link a world rotation).
+#[derive(Debug, Clone)]
+pub struct IkTask {
+    pub link: LinkId,
+    pub point_in_link: Vector3<f64>,
+    pub target_in_world: Vector3<f64>,
+    pub target_rotation: Option<UnitQuaternion<f64>>,
+    /// Weight of the position rows (1/m²) and of the rotation rows (1/rad²).
+    pub position_weight: f64,
+    pub rotation_weight: f64,
+}
+
+/// The robot's configuration the solver works on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IkState {
+    pub world_from_root: Isometry3<f64>,
+    pub q: Vec<f64>,
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkOutcome {
+    pub iterations: usize,
+    pub max_position_error_m: f64,
+    pub max_rotation_error_rad: f64,
+}
+
+/// Solver settings (documented defaults in `Default`).
+#[derive(Debug, Clone)]
+pub struct IkSolver {
+    /// λ of the damped least squares (default 1e-3: keeps steps finite near singularities).
+    pub damping: f64,
+    pub max_iterations: usize,
+    /// Stop when every position error is below this (m; default 1e-4) …
+    pub tolerance_m: f64,
+    /// … and every rotation error below this (rad; default 1e-3).
+    pub tolerance_rad: f64,
+    /// Largest joint change per iteration (rad; default 0.3: keeps the linearisation valid).
+    pub max_step_rad: f64,
+    /// Weight pulling joints toward the posture (default 1e-4: breaks redundancy and conditions the
+    /// step; 1e-6 converges worse on the random-target test).
+    pub posture_weight: f64,
+}
+
+impl Default for IkSolver {
+    fn default() -> Self {
+        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4 }
+    }
+}
+
+/// Rotation vector of R_target · R_currentᵀ (world frame).
+fn rotation_error(target: &UnitQuaternion<f64>, current: &UnitQuaternion<f64>) -> Vector3<f64> {
+    (target * current.inverse()).scaled_axis()
+}
+
+impl IkSolver {
+    /// Iterates from `state` (a warm start) until the tolerances hold or the iterations run out;
+    /// `state` is left at the last iterate, always inside the joint limits.
+    pub fn solve(&self, model: &RobotModel, state: &mut IkState, tasks: &[IkTask], posture: &[f64]) -> IkOutcome {
+        let n = model.dof();
+        let cols = 6 + n;
+        let rows: usize = tasks.iter().map(|t| 3 + if t.target_rotation.is_some() { 3 } else { 0 }).sum();
+        let (lo, hi): (Vec<f64>, Vec<f64>) = model.joints.iter().map(|j| (j.limits.lower_rad, j.limits.upper_rad)).unzip();
+        for (k, q) in state.q.iter_mut().enumerate() {
+            *q = q.clamp(lo[k], hi[k]);
+        }
+        let mut poses = vec![Isometry3::identity(); model.links.len()];
+        let mut jac = DMatrix::<f64>::zeros(rows, cols);
+        let mut err = DVector::<f64>::zeros(rows);
+        let mut outcome = IkOutcome { iterations: 0, max_position_error_m: f64::INFINITY, max_rotation_error_rad: f64::INFINITY };
+        for it in 0..=self.max_iterations {
+            model.forward_kinematics_into(&state.world_from_root, &state.q, &mut poses).expect("state has dof joints");
+            let mut r = 0;
+            let (mut pmax, mut rmax) = (0.0f64, 0.0f64);
+            for t in tasks {
+                let j6 = model.point_jacobian(&poses, &state.world_from_root, t.link, &t.point_in_link);
+                let p = poses[t.link] * nalgebra::Point3::from(t.point_in_link);
+                let ep = t.target_in_world - p.coords;
+                pmax = pmax.max(ep.norm());
+                let wp = t.position_weight.sqrt();
+                for k in 0..3 {
+                    err[r + k] = wp * ep[k];
+                    for c in 0..cols {
+                        jac[(r + k, c)] = wp * j6[(k, c)];
+                    }
+                }
+                r += 3;
+                if let Some(target) = &t.target_rotation {
+                    let er = rotation_error(target, &poses[t.link].rotation);
+                    rmax = rmax.max(er.norm());
+                    let wr = t.rotation_weight.sqrt();
+                    for k in 0..3 {
+                        err[r + k] = wr * er[k];
+                        for c in 0..cols {
+                            jac[(r + k, c)] = wr * j6[(3 + k, c)];
+                        }
+                    }
+                    r += 3;
+                }
+            }
+            outcome = IkOutcome { iterations: it, max_position_error_m: pmax, max_rotation_error_rad: rmax };
+            if (pmax < self.tolerance_m && rmax < self.tolerance_rad) || it == self.max_iterations {
+                break;
+            }
+            // active set: freeze joints at a limit whose step would leave the box
+            let mut frozen = vec![false; n];
+            let mut delta = DVector::<f64>::zeros(cols);
+            for _pass in 0..4 {
+                let mut h = jac.transpose() * &jac;
+                let mut g = jac.transpose() * &err;
+                for c in 0..cols {
+                    h[(c, c)] += self.damping * self.damping;
+                }
+                for k in 0..n {
+                    h[(6 + k, 6 + k)] += self.posture_weight;
+                    g[6 + k] += self.posture_weight * (posture[k] - state.q[k]);
+                    if frozen[k] {
+                        for c in 0..cols {
+                            h[(6 + k, c)] = 0.0;
+                            h[(c, 6 + k)] = 0.0;
+                        }
+                        h[(6 + k, 6 + k)] = 1.0;
+                        g[6 + k] = 0.0;
+                    }
+                }
+                delta = match h.cholesky() {
+                    Some(ch) => ch.solve(&g),
+                    None => break,
+                };
+                let mut changed = false;
+                for k in 0..n {
+                    let d = delta[6 + k];
+                    if !frozen[k] && ((state.q[k] <= lo[k] + 1e-12 && d < 0.0) || (state.q[k] >= hi[k] - 1e-12 && d > 0.0)) {
+                        frozen[k] = true;
+                        changed = true;
+                    }
+                }
+                if !changed {
+                    break;
+                }
+            }
+            let biggest = (0..n).map(|k| delta[6 + k].abs()).fold(0.0, f64::max);
+            let scale = if biggest > self.max_step_rad { self.max_step_rad / biggest } else { 1.0 };
+            let dlin = Vector3::new(delta[0], delta[1], delta[2]) * scale;
+            let dang = Vector3::new(delta[3], delta[4], delta[5]) * scale;
+            state.world_from_root.translation.vector += dlin;
+            state.world_from_root.rotation = UnitQuaternion::from_scaled_axis(dang) * state.world_from_root.rotation;
+            for k in 0..n {
+                state.q[k] = (state.q[k] + scale * delta[6 + k]).clamp(lo[k], hi[k]);
+            }
+        }
+        outcome
+    }
+}

@@ -1,0 +1,75 @@
+//! The IK core against targets made by FK of random in-limit configurations.
+
+use mimic::retarget::{IkSolver, IkState, IkTask};
+use nalgebra::{Isometry3, Vector3};
+
+const END_LINKS: [&str; 6] = ["pelvis", "torso_link", "left_ankle_roll_link", "right_ankle_roll_link", "left_wrist_yaw_link", "right_wrist_yaw_link"];
+
+#[test]
+fn ik_reaches_reachable_targets_within_1mm_and_1_degree() {
+    let model = crate::common::g1_model();
+    let mut rng = crate::common::rng(11);
+    let solver = IkSolver { max_iterations: 300, ..IkSolver::default() };
+    let mut worst = (0.0f64, 0.0f64);
+    for case in 0..20 {
+        let q_true = crate::common::random_q(&model, &mut rng);
+        let root_true = crate::common::random_pose(&mut rng);
+        let poses = model.forward_kinematics(&root_true, &q_true).unwrap();
+        let tasks: Vec<IkTask> = END_LINKS
+            .iter()
+            .map(|name| {
+                let link = model.link_id(name).unwrap();
+                IkTask {
+                    link,
+                    point_in_link: Vector3::zeros(),
+                    target_in_world: poses[link].translation.vector,
+                    target_rotation: Some(poses[link].rotation),
+                    position_weight: 1.0,
+                    rotation_weight: 0.1,
+                }
+            })
+            .collect();
+        // warm start: the true configuration perturbed by up to 0.3 rad per joint and 5 cm / 0.2 rad at the root
+        let q0: Vec<f64> = q_true.iter().enumerate().map(|(k, q)| {
+            let l = &model.joints[k].limits;
+            (q + 0.3 * (2.0 * ((case * 29 + k) as f64 * 0.618).fract() - 1.0)).clamp(l.lower_rad, l.upper_rad)
+        }).collect();
+        let root0 = Isometry3::from_parts(
+            (root_true.translation.vector + Vector3::new(0.05, -0.03, 0.02)).into(),
+            nalgebra::UnitQuaternion::from_euler_angles(0.1, -0.2, 0.1) * root_true.rotation,
+        );
+        // the posture is the warm start, not the answer
+        let posture = q0.clone();
+        let mut state = IkState { world_from_root: root0, q: q0 };
+        let out = solver.solve(&model, &mut state, &tasks, &posture);
+        worst.0 = worst.0.max(out.max_position_error_m);
+        worst.1 = worst.1.max(out.max_rotation_error_rad);
+        for (k, q) in state.q.iter().enumerate() {
+            let l = &model.joints[k].limits;
+            assert!(*q >= l.lower_rad && *q <= l.upper_rad);
+        }
+    }
+    println!("worst position error {:.3e} m, rotation error {:.3e} rad", worst.0, worst.1);
+    assert!(worst.0 < 1e-3 && worst.1 < 1f64.to_radians(), "{worst:?}");
+}
+
+#[test]
+fn joint_limits_hold_on_unreachable_targets() {
+    let model = crate::common::g1_model();
+    let solver = IkSolver::default();
+    let q0 = vec![0.0; model.dof()];
+    let hand = model.link_id("left_wrist_yaw_link").unwrap();
+    let foot = model.link_id("right_ankle_roll_link").unwrap();
+    // a hand 3 m away behind the body and a foot 1 m through the floor
+    let tasks = vec![
+        IkTask { link: hand, point_in_link: Vector3::zeros(), target_in_world: Vector3::new(-3.0, 0.5, 1.0), target_rotation: None, position_weight: 1.0, rotation_weight: 0.0 },
+        IkTask { link: foot, point_in_link: Vector3::zeros(), target_in_world: Vector3::new(0.3, -0.1, -1.0), target_rotation: None, position_weight: 1.0, rotation_weight: 0.0 },
+    ];
+    let mut state = IkState { world_from_root: Isometry3::translation(0.0, 0.0, 0.78), q: q0.clone() };
+    let out = solver.solve(&model, &mut state, &tasks, &q0);
+    assert!(out.max_position_error_m > 0.5);
+    for (k, q) in state.q.iter().enumerate() {
+        let l = &model.joints[k].limits;
+        assert!(*q >= l.lower_rad && *q <= l.upper_rad, "{} = {q} outside [{}, {}]", model.joints[k].name, l.lower_rad, l.upper_rad);
+    }
+}
