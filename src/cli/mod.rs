@@ -2,6 +2,7 @@
 
 mod check;
 mod inspect;
+mod retarget;
 mod robot_info;
 
 use std::path::PathBuf;
@@ -10,6 +11,7 @@ use clap::{Parser, Subcommand};
 
 pub use check::CheckArgs;
 pub use inspect::InspectArgs;
+pub use retarget::RetargetArgs;
 pub use robot_info::RobotArgs;
 
 /// What a finished command reports to `main`, which turns it into the exit code.
@@ -41,6 +43,8 @@ pub enum Command {
     Inspect(InspectArgs),
     /// Validate a G1 trajectory CSV in MuJoCo and rapier; writes report.json.
     Check(CheckArgs),
+    /// Retarget human motion to the robot; writes g1_motion.csv.
+    Retarget(RetargetArgs),
 }
 
 /// Runs the parsed command line.
@@ -50,5 +54,6 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Robot(args) => robot_info::run(args, &config),
         Command::Inspect(args) => inspect::run(args, &config),
         Command::Check(args) => check::run(args, &config),
+        Command::Retarget(args) => retarget::run(args, &config),
     }
 }

@@ -26,6 +26,71 @@ pub struct Config {
     pub robot: RobotSection,
     pub input: InputSection,
     pub validate: ValidateSection,
+    pub retarget: RetargetSection,
+}
+
+/// Retargeting: contact detection on the human, task weights, solver iterations (docs/config.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RetargetSection {
+    /// A human foot is in contact when its lower sole joint (heel or toe) is within this of the
+    /// human's floor level (m; default 0.03) …
+    pub contact_height_m: f64,
+    /// … and moves slower than this (m/s; default 0.4: stance feet move < 0.1, swing feet > 1).
+    pub contact_speed_m_per_s: f64,
+    /// Contacts shorter than this are dropped (frames; default 3 at 30 fps = 0.1 s).
+    pub min_contact_frames: usize,
+    /// Frames over which a planted foot's target blends into the human's swing (default 4).
+    pub plant_blend_frames: usize,
+    /// Task weights (position 1/m², orientation 1/rad²): feet (default 100, 10) …
+    pub foot_weight: f64,
+    pub foot_rotation_weight: f64,
+    /// … pelvis (default 10, 1) …
+    pub root_weight: f64,
+    pub root_rotation_weight: f64,
+    /// … hands (default 5) …
+    pub hand_weight: f64,
+    /// … intermediate joints in stage 2 (default 1) and the torso orientation (default 1).
+    pub joint_weight: f64,
+    pub torso_rotation_weight: f64,
+    /// Stage-1 tasks are multiplied by this in stage 2, so stage 2 cannot undo them (default 10).
+    pub stage1_weight_in_stage2: f64,
+    /// Stage-1 drift that stage 2 may cause before the frame is reported (m; default 0.002).
+    pub stage1_tolerance_m: f64,
+    /// IK iterations per stage and frame, warm-started from the previous frame (default 20).
+    pub iterations: usize,
+    /// Lowest sole height of a foot the human holds off the floor (m; default 0.01: twice the
+    /// validator's 5 mm contact tolerance, so a swing foot never grazes the floor).
+    pub swing_clearance_m: f64,
+    /// Weight of the posture term (1/rad²; default 0.01): smooths frame to frame and settles
+    /// the joints no task determines (wrists, shoulder yaw).
+    pub posture_weight: f64,
+    /// The posture is the previous frame moved this share toward the standing pose (default 0.1).
+    pub posture_to_standing: f64,
+}
+
+impl Default for RetargetSection {
+    fn default() -> Self {
+        Self {
+            contact_height_m: 0.03,
+            contact_speed_m_per_s: 0.4,
+            min_contact_frames: 3,
+            plant_blend_frames: 4,
+            foot_weight: 100.0,
+            foot_rotation_weight: 10.0,
+            root_weight: 10.0,
+            root_rotation_weight: 1.0,
+            hand_weight: 5.0,
+            joint_weight: 1.0,
+            torso_rotation_weight: 1.0,
+            stage1_weight_in_stage2: 10.0,
+            stage1_tolerance_m: 0.002,
+            iterations: 20,
+            swing_clearance_m: 0.01,
+            posture_weight: 0.01,
+            posture_to_standing: 0.1,
+        }
+    }
 }
 
 /// Physics validation: engines, contact definitions and pass/fail thresholds (docs/metrics.md).

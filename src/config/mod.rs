@@ -2,4 +2,4 @@
 
 mod config;
 
-pub use config::{Config, ConfigError, InputSection, RobotSection, ValidateSection};
+pub use config::{Config, ConfigError, InputSection, RetargetSection, RobotSection, ValidateSection};

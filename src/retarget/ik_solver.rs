@@ -55,11 +55,13 @@ pub struct IkSolver {
     /// Weight pulling joints toward the posture (default 1e-4: breaks redundancy and conditions the
     /// step; 1e-6 converges worse on the random-target test).
     pub posture_weight: f64,
+    /// Stop when the largest step component falls below this (rad or m; default 1e-6).
+    pub min_step: f64,
 }
 
 impl Default for IkSolver {
     fn default() -> Self {
-        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4 }
+        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4, min_step: 1e-6 }
     }
 }
 
@@ -68,9 +70,77 @@ fn rotation_error(target: &UnitQuaternion<f64>, current: &UnitQuaternion<f64>) -
     (target * current.inverse()).scaled_axis()
 }
 
+/// Weighted task errors (and, when `jac` is given, their Jacobian rows) at a state.
+/// Returns (largest position error, largest rotation error) over tasks with a non-zero weight.
+fn evaluate(
+    model: &RobotModel,
+    state: &IkState,
+    tasks: &[IkTask],
+    poses: &mut [Isometry3<f64>],
+    err: &mut DVector<f64>,
+    mut jac: Option<&mut DMatrix<f64>>,
+) -> (f64, f64) {
+    model.forward_kinematics_into(&state.world_from_root, &state.q, poses).expect("state has dof joints");
+    let cols = 6 + model.dof();
+    let mut r = 0;
+    let (mut pmax, mut rmax) = (0.0f64, 0.0f64);
+    for t in tasks {
+        let j6 = jac.as_ref().map(|_| model.point_jacobian(poses, &state.world_from_root, t.link, &t.point_in_link));
+        let p = poses[t.link] * nalgebra::Point3::from(t.point_in_link);
+        let ep = t.target_in_world - p.coords;
+        if t.position_weight > 0.0 {
+            pmax = pmax.max(ep.norm());
+        }
+        let wp = t.position_weight.sqrt();
+        for k in 0..3 {
+            err[r + k] = wp * ep[k];
+        }
+        if let (Some(j), Some(j6)) = (jac.as_deref_mut(), &j6) {
+            for k in 0..3 {
+                for c in 0..cols {
+                    j[(r + k, c)] = wp * j6[(k, c)];
+                }
+            }
+        }
+        r += 3;
+        if let Some(target) = &t.target_rotation {
+            let er = rotation_error(target, &poses[t.link].rotation);
+            if t.rotation_weight > 0.0 {
+                rmax = rmax.max(er.norm());
+            }
+            let wr = t.rotation_weight.sqrt();
+            for k in 0..3 {
+                err[r + k] = wr * er[k];
+            }
+            if let (Some(j), Some(j6)) = (jac.as_deref_mut(), &j6) {
+                for k in 0..3 {
+                    for c in 0..cols {
+                        j[(r + k, c)] = wr * j6[(3 + k, c)];
+                    }
+                }
+            }
+            r += 3;
+        }
+    }
+    (pmax, rmax)
+}
+
+/// `state` moved by `alpha·delta` (root on SE(3), joints clamped into their limits).
+fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[f64]) -> IkState {
+    let mut s = state.clone();
+    s.world_from_root.translation.vector += Vector3::new(delta[0], delta[1], delta[2]) * alpha;
+    s.world_from_root.rotation = UnitQuaternion::from_scaled_axis(Vector3::new(delta[3], delta[4], delta[5]) * alpha) * s.world_from_root.rotation;
+    for k in 0..s.q.len() {
+        s.q[k] = (s.q[k] + alpha * delta[6 + k]).clamp(lo[k], hi[k]);
+    }
+    s
+}
+
 impl IkSolver {
-    /// Iterates from `state` (a warm start) until the tolerances hold or the iterations run out;
-    /// `state` is left at the last iterate, always inside the joint limits.
+    /// Iterates from `state` (a warm start) until the tolerances hold, the step vanishes or the
+    /// iterations run out; `state` is left at the best iterate, always inside the joint limits.
+    /// Each step is accepted only if it lowers the cost |W^½ e|² + w_p|q − q_posture|²
+    /// (halved up to 5 times otherwise), so the iteration cannot oscillate.
     pub fn solve(&self, model: &RobotModel, state: &mut IkState, tasks: &[IkTask], posture: &[f64]) -> IkOutcome {
         let n = model.dof();
         let cols = 6 + n;
@@ -82,47 +152,21 @@ impl IkSolver {
         let mut poses = vec![Isometry3::identity(); model.links.len()];
         let mut jac = DMatrix::<f64>::zeros(rows, cols);
         let mut err = DVector::<f64>::zeros(rows);
-        let mut outcome = IkOutcome { iterations: 0, max_position_error_m: f64::INFINITY, max_rotation_error_rad: f64::INFINITY };
-        for it in 0..=self.max_iterations {
-            model.forward_kinematics_into(&state.world_from_root, &state.q, &mut poses).expect("state has dof joints");
-            let mut r = 0;
-            let (mut pmax, mut rmax) = (0.0f64, 0.0f64);
-            for t in tasks {
-                let j6 = model.point_jacobian(&poses, &state.world_from_root, t.link, &t.point_in_link);
-                let p = poses[t.link] * nalgebra::Point3::from(t.point_in_link);
-                let ep = t.target_in_world - p.coords;
-                pmax = pmax.max(ep.norm());
-                let wp = t.position_weight.sqrt();
-                for k in 0..3 {
-                    err[r + k] = wp * ep[k];
-                    for c in 0..cols {
-                        jac[(r + k, c)] = wp * j6[(k, c)];
-                    }
-                }
-                r += 3;
-                if let Some(target) = &t.target_rotation {
-                    let er = rotation_error(target, &poses[t.link].rotation);
-                    rmax = rmax.max(er.norm());
-                    let wr = t.rotation_weight.sqrt();
-                    for k in 0..3 {
-                        err[r + k] = wr * er[k];
-                        for c in 0..cols {
-                            jac[(r + k, c)] = wr * j6[(3 + k, c)];
-                        }
-                    }
-                    r += 3;
-                }
-            }
-            outcome = IkOutcome { iterations: it, max_position_error_m: pmax, max_rotation_error_rad: rmax };
-            if (pmax < self.tolerance_m && rmax < self.tolerance_rad) || it == self.max_iterations {
-                break;
-            }
+        let mut trial_err = DVector::<f64>::zeros(rows);
+        let posture_cost = |s: &IkState| -> f64 { self.posture_weight * s.q.iter().zip(posture).map(|(q, p)| (q - p) * (q - p)).sum::<f64>() };
+        let (mut pmax, mut rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
+        let mut cost = err.norm_squared() + posture_cost(state);
+        let mut iterations = 0;
+        while iterations < self.max_iterations && !(pmax < self.tolerance_m && rmax < self.tolerance_rad) {
+            iterations += 1;
             // active set: freeze joints at a limit whose step would leave the box
+            let jtj = jac.tr_mul(&jac);
+            let jte = jac.tr_mul(&err);
             let mut frozen = vec![false; n];
             let mut delta = DVector::<f64>::zeros(cols);
             for _pass in 0..4 {
-                let mut h = jac.transpose() * &jac;
-                let mut g = jac.transpose() * &err;
+                let mut h = jtj.clone();
+                let mut g = jte.clone();
                 for c in 0..cols {
                     h[(c, c)] += self.damping * self.damping;
                 }
@@ -155,15 +199,27 @@ impl IkSolver {
                 }
             }
             let biggest = (0..n).map(|k| delta[6 + k].abs()).fold(0.0, f64::max);
-            let scale = if biggest > self.max_step_rad { self.max_step_rad / biggest } else { 1.0 };
-            let dlin = Vector3::new(delta[0], delta[1], delta[2]) * scale;
-            let dang = Vector3::new(delta[3], delta[4], delta[5]) * scale;
-            state.world_from_root.translation.vector += dlin;
-            state.world_from_root.rotation = UnitQuaternion::from_scaled_axis(dang) * state.world_from_root.rotation;
-            for k in 0..n {
-                state.q[k] = (state.q[k] + scale * delta[6 + k]).clamp(lo[k], hi[k]);
+            let mut alpha = if biggest > self.max_step_rad { self.max_step_rad / biggest } else { 1.0 };
+            let mut accepted = None;
+            for _ in 0..6 {
+                let trial = stepped(state, &delta, alpha, &lo, &hi);
+                evaluate(model, &trial, tasks, &mut poses, &mut trial_err, None);
+                let c = trial_err.norm_squared() + posture_cost(&trial);
+                if c < cost {
+                    accepted = Some((trial, c));
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some((next, c)) = accepted else { break };
+            let moved = alpha * delta.amax();
+            *state = next;
+            cost = c;
+            (pmax, rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
+            if moved < self.min_step {
+                break;
             }
         }
-        outcome
+        IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax }
     }
 }

@@ -20,6 +20,7 @@ pub struct RobotConfig {
     pub limits: LimitsConfig,
     pub feet: Vec<FootConfig>,
     pub physics: PhysicsConfig,
+    pub retarget: RetargetTable,
     /// Folder holding `robot.toml` (filled in by `load`, not read from the file).
     #[serde(skip)]
     pub config_dir: PathBuf,
@@ -35,6 +36,32 @@ pub struct PhysicsConfig {
     pub motors: Vec<MotorGroup>,
     /// Joint angles (rad) of the default standing pose; unlisted joints are 0.
     pub standing_pose: std::collections::BTreeMap<String, f64>,
+}
+
+/// The human↔robot correspondences of retargeting.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RetargetTable {
+    pub correspondences: Vec<Correspondence>,
+}
+
+/// One human canonical joint ↔ one robot link point.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Correspondence {
+    pub human: String,
+    pub link: String,
+    pub kind: CorrespondenceKind,
+    pub stage: u8,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CorrespondenceKind {
+    Root,
+    Foot,
+    Orientation,
+    Point,
 }
 
 /// Joints driven by one motor type and its reflected rotor inertia (kg·m²).

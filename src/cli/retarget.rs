@@ -1,0 +1,65 @@
+//! `mimic retarget <input> --out DIR [--format mimic|unitree]`: human motion → G1 trajectory
+//! (`g1_motion.csv`) plus the solver's own figures (`retarget.json`).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use mimic::config::Config;
+use mimic::io::g1_csv::{CsvLayout, write_robot_csv};
+use mimic::io::{MotionInput, read_input};
+use mimic::project::ProjectPaths;
+use mimic::robot::{RobotConfig, RobotModel};
+
+use super::Outcome;
+
+#[derive(Debug, Args)]
+pub struct RetargetArgs {
+    /// Human motion: .bvh, .amc (+ .asf), OMOMO .pt, joint .npy.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Output folder (default reports/out/<input stem>).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// CSV layout: mimic (header, quaternion wxyz) or unitree (no header, quaternion xyzw).
+    #[arg(long, default_value = "mimic")]
+    pub format: String,
+    /// ASF skeleton for an .amc input (default: NN.asf beside NN_MM.amc).
+    #[arg(long, value_name = "FILE")]
+    pub asf: Option<PathBuf>,
+}
+
+pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
+    let layout = CsvLayout::parse(&args.format).map_err(anyhow::Error::msg)?;
+    let mut input = config.input.clone();
+    if let Some(asf) = &args.asf {
+        input.asf = asf.to_string_lossy().into_owned();
+    }
+    let first = &args.inputs[0];
+    let human = match read_input(&args.inputs, &input)? {
+        MotionInput::Mocap(m) => m,
+        MotionInput::Sam3d(_) => bail!(
+            "{}: SAM 3D Body outputs are camera-space per-frame estimates; they need the world-coordinate stage (tracking, smoothing, root optimisation), which is not built yet; fix: retarget a mocap file (.bvh, .amc, .pt, .npy)",
+            first.display()
+        ),
+    };
+    let paths = ProjectPaths::discover()?;
+    let robot = RobotConfig::load_named(&paths.robots_dir(), &config.robot.name)?;
+    let model = RobotModel::load(&robot)?;
+    let out = mimic::retarget::run(&human, &robot, &model, &config.retarget).with_context(|| format!("retargeting {}", first.display()))?;
+    let dir = args.out.unwrap_or_else(|| paths.root.join("reports/out").join(first.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "retarget".into())));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let csv = dir.join("g1_motion.csv");
+    write_robot_csv(&csv, &out.motion, &robot.joints, layout)?;
+    let stats_path = dir.join("retarget.json");
+    let tmp = dir.join(".retarget.json.partial");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&out.stats)? + "\n").and_then(|_| std::fs::rename(&tmp, &stats_path))?;
+    let s = &out.stats;
+    println!(
+        "retargeted {} frames at {} fps in {:.2} s ({:.0} frames/s): scale {:.3} (arms {:.3}), contacts L {} R {} frames, stage-1 drift max {:.2} mm, {} frames over velocity limits",
+        s.frames, out.motion.fps, s.solve_s, s.frames as f64 / s.solve_s, s.scale, s.arm_scale, s.contact_frames[0], s.contact_frames[1], 1000.0 * s.stage1_drift_max_m, s.velocity_limit_frames.len()
+    );
+    println!("wrote {} ({})", csv.display(), args.format);
+    Ok(Outcome::Pass)
+}

@@ -1,0 +1,329 @@
+//! The retargeting stage: `run(human, robot, &RetargetSection) -> RetargetOutput`.
+//!
+//! Per frame, warm-started from the previous frame, two IK stages on mimic's own kinematics:
+//! (1) root and end effectors: pelvis pose, feet (sole centre and orientation; flat and planted
+//! while the human foot is in contact), hands; (2) the same tasks ×`stage1_weight_in_stage2`
+//! plus hips, knees, shoulders, elbows and the torso orientation. Joint limits are hard (the
+//! solver's box). Targets: human positions relative to the human's floor level, scaled by
+//! s = robot leg length / human leg length (arms relative to the shoulder by the arm ratio);
+//! the root corresponds at the hip centre. After IK no sole point is below z = 0.
+
+use std::time::Instant;
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use serde::Serialize;
+
+use super::human_targets::{HumanTargets, require};
+use super::{IkSolver, IkState, IkTask, RetargetError};
+use crate::body::{BodyJoint, HumanMotion, median};
+use crate::config::RetargetSection;
+use crate::robot::{CorrespondenceKind, RobotConfig, RobotModel, RobotMotion};
+
+/// What retargeting measured about its own solve.
+#[derive(Debug, Clone, Serialize)]
+pub struct RetargetStats {
+    pub frames: usize,
+    /// Uniform scale s (robot leg / human leg) and the arm scale.
+    pub scale: f64,
+    pub arm_scale: f64,
+    pub human_floor_z_m: f64,
+    pub contact_frames: [usize; 2],
+    /// Largest stage-1 position-task error increase caused by stage 2 (m), and frames over the tolerance.
+    pub stage1_drift_max_m: f64,
+    pub stage1_drift_frames: usize,
+    /// Frames where some joint moves faster than its URDF velocity limit.
+    pub velocity_limit_frames: Vec<usize>,
+    /// Mean IK iterations per frame (both stages).
+    pub mean_iterations: f64,
+    /// Largest lift applied to keep every sole point at or above the floor (m).
+    pub max_floor_lift_m: f64,
+    pub solve_s: f64,
+}
+
+pub struct RetargetOutput {
+    pub motion: RobotMotion,
+    pub stats: RetargetStats,
+}
+
+/// Robot geometry the mapping needs, from FK at the zero pose.
+struct RobotDims {
+    leg_m: f64,
+    arm_m: f64,
+    /// Pelvis origin relative to the hip centre, in the pelvis frame.
+    pelvis_from_hip_centre: Vector3<f64>,
+    /// Sole centre in the foot link frame, and the sole points relative to it.
+    sole_centre: Vector3<f64>,
+    sole_points: Vec<Vector3<f64>>,
+    /// Half the hip-centre and shoulder-centre distances (m).
+    half_hip_m: f64,
+    half_shoulder_m: f64,
+}
+
+fn robot_dims(model: &RobotModel, robot: &RobotConfig) -> Result<RobotDims, RetargetError> {
+    let poses = model.forward_kinematics(&Isometry3::identity(), &vec![0.0; model.dof()])?;
+    let at = |name: &str| -> Result<Vector3<f64>, RetargetError> { Ok(poses[model.link_id(name)?].translation.vector) };
+    let foot = robot.feet.first().ok_or(RetargetError::Input { reason: "robot.toml has no feet".into() })?;
+    // the sole: the foot mesh's vertices within 5 mm of its bottom and the sphere bottoms; the
+    // sole centre is the spheres' mean at the lowest height of either
+    let n = foot.sole_spheres.len() as f64;
+    let mut centre = foot.sole_spheres.iter().fold(Vector3::zeros(), |a, s| a + Vector3::from(s.center_in_foot)) / n;
+    let mesh = crate::robot::collision_mesh_vertices(robot, &foot.body)?;
+    let mut sole: Vec<Vector3<f64>> = foot.sole_spheres.iter().map(|s| Vector3::new(s.center_in_foot[0], s.center_in_foot[1], s.center_in_foot[2] - s.radius_m)).collect();
+    let mesh_low = mesh.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
+    sole.extend(mesh.iter().filter(|v| v.z < mesh_low + 0.005).copied());
+    centre.z = sole.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
+    let sole_points: Vec<Vector3<f64>> = sole.iter().map(|v| v - centre).collect();
+    let hip = at("left_hip_roll_link")?;
+    let knee = at("left_knee_link")?;
+    let ankle = at("left_ankle_roll_link")?;
+    let hip_r = at("right_hip_roll_link")?;
+    let shoulder = at("left_shoulder_roll_link")?;
+    let elbow = at("left_elbow_link")?;
+    let wrist = at("left_wrist_yaw_link")?;
+    Ok(RobotDims {
+        leg_m: (hip - knee).norm() + (knee - ankle).norm() - centre.z,
+        arm_m: (shoulder - elbow).norm() + (elbow - wrist).norm(),
+        pelvis_from_hip_centre: -(hip + hip_r) / 2.0,
+        sole_centre: centre,
+        sole_points,
+        half_hip_m: (hip - hip_r).norm() / 2.0,
+        half_shoulder_m: (shoulder - at("right_shoulder_roll_link")?).norm() / 2.0,
+    })
+}
+
+fn bone(m: &HumanMotion, a: BodyJoint, b: BodyJoint) -> Result<f64, RetargetError> {
+    let mut v = Vec::with_capacity(m.n_frames);
+    for f in 0..m.n_frames {
+        v.push((require(m, f, a)? - require(m, f, b)?).norm());
+    }
+    Ok(median(&mut v).unwrap_or(0.0))
+}
+
+/// Smallest yaw-only rotation of `q` (its heading).
+fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
+    let x = q * Vector3::x();
+    x.y.atan2(x.x)
+}
+
+pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &RetargetSection) -> Result<RetargetOutput, RetargetError> {
+    use BodyJoint::*;
+    let t0 = Instant::now();
+    human.check_finite().map_err(|e| RetargetError::Input { reason: e.to_string() })?;
+    let targets = HumanTargets::build(human, cfg)?;
+    let dims = robot_dims(model, robot)?;
+    let n = human.n_frames;
+    let floor = targets.floor_z;
+
+    // ---- scales
+    let mut ankle_h: Vec<f64> = Vec::new();
+    for (s, ankle) in [LeftAnkle, RightAnkle].iter().enumerate() {
+        for f in 0..n {
+            if targets.feet[s].in_contact[f] {
+                ankle_h.push(require(human, f, *ankle)?.z - floor);
+            }
+        }
+    }
+    let ankle_h = median(&mut ankle_h).unwrap_or(0.0).max(0.0);
+    let human_leg = (bone(human, LeftHip, LeftKnee)? + bone(human, RightHip, RightKnee)? + bone(human, LeftKnee, LeftAnkle)? + bone(human, RightKnee, RightAnkle)?) / 2.0 + ankle_h;
+    let human_arm = (bone(human, LeftShoulder, LeftElbow)? + bone(human, RightShoulder, RightElbow)? + bone(human, LeftElbow, LeftWrist)? + bone(human, RightElbow, RightWrist)?) / 2.0;
+    if !(human_leg > 0.2 && human_arm > 0.1) {
+        return Err(RetargetError::Input { reason: format!("implausible human limb lengths (leg {human_leg:.3} m, arm {human_arm:.3} m); check the input units") });
+    }
+    let s = dims.leg_m / human_leg;
+    let s_arm = dims.arm_m / human_arm;
+    let scaled = |p: Vector3<f64>| Vector3::new(s * p.x, s * p.y, s * (p.z - floor));
+    // the G1's pelvis and shoulders are wider than a scaled human's: each leg's and arm's targets
+    // move sideways (along the pelvis / torso left axis) by the width difference, so a foot under
+    // the human's hip lands under the robot's hip and legs and arms do not cut into each other
+    let human_half_hip = bone(human, LeftHip, RightHip)? / 2.0;
+    let human_half_shoulder = bone(human, LeftShoulder, RightShoulder)? / 2.0;
+    let hip_shift = dims.half_hip_m - s * human_half_hip;
+    let shoulder_shift = dims.half_shoulder_m - s * human_half_shoulder;
+    let left_axis = |q: &UnitQuaternion<f64>| {
+        let y = q * Vector3::y();
+        Vector3::new(y.x, y.y, 0.0).try_normalize(1e-9).unwrap_or(Vector3::y())
+    };
+    let side_sign = |j: BodyJoint| if j.name().starts_with("left") { 1.0 } else { -1.0 };
+    let leg_shift = |f: usize, j: BodyJoint| side_sign(j) * hip_shift * left_axis(&targets.pelvis_rotation[f]);
+    let arm_shift = |f: usize, j: BodyJoint| side_sign(j) * shoulder_shift * left_axis(&targets.torso_rotation[f]);
+
+    // ---- planted feet: per contact interval, median sole xy and mean heading
+    let b = cfg.plant_blend_frames;
+    let mut foot_targets: [Vec<(Vector3<f64>, UnitQuaternion<f64>)>; 2] = [Vec::new(), Vec::new()];
+    for side in 0..2 {
+        let foot = &targets.feet[side];
+        let ankle = if side == 0 { LeftAnkle } else { RightAnkle };
+        let mut tgt: Vec<(Vector3<f64>, UnitQuaternion<f64>)> = (0..n).map(|f| (scaled(foot.sole_mid[f]) + leg_shift(f, ankle), foot.rotation[f])).collect();
+        let mut offset: Vec<Option<(Vector3<f64>, f64, f64)>> = vec![None; n]; // (xy offset, yaw offset, weight)
+        for &(a, e) in &foot.contacts {
+            let mut xs: Vec<f64> = (a..=e).map(|f| tgt[f].0.x).collect();
+            let mut ys: Vec<f64> = (a..=e).map(|f| tgt[f].0.y).collect();
+            let (sx, sy) = (
+                (a..=e).map(|f| yaw_of(&tgt[f].1).sin()).sum::<f64>(),
+                (a..=e).map(|f| yaw_of(&tgt[f].1).cos()).sum::<f64>(),
+            );
+            let plant = Vector3::new(median(&mut xs).unwrap(), median(&mut ys).unwrap(), 0.0);
+            let yaw = sx.atan2(sy);
+            for f in a..=e {
+                tgt[f] = (plant, UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw));
+            }
+            // blend the plant's offset out over b frames on each side
+            for k in 1..=b {
+                let w = 1.0 - k as f64 / (b + 1) as f64;
+                for (f, edge) in [(a.checked_sub(k), a), (Some(e + k).filter(|x| *x < n), e)] {
+                    let Some(f) = f else { continue };
+                    if foot.in_contact[f] {
+                        continue;
+                    }
+                    let human_edge = scaled(foot.sole_mid[edge]) + leg_shift(edge, ankle);
+                    let d = Vector3::new(plant.x - human_edge.x, plant.y - human_edge.y, 0.0);
+                    let dyaw = yaw - yaw_of(&foot.rotation[edge]);
+                    if offset[f].is_none_or(|o| o.2 < w) {
+                        offset[f] = Some((d, dyaw, w));
+                    }
+                }
+            }
+        }
+        for f in 0..n {
+            if let Some((d, dyaw, w)) = offset[f] {
+                tgt[f].0 += w * d;
+                tgt[f].1 = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), w * dyaw) * tgt[f].1;
+            }
+            // no sole point under the floor at the target orientation, and a swing foot clears
+            // the floor by `swing_clearance_m` (a foot grazing the floor while moving would slide)
+            let lowest = dims.sole_points.iter().map(|p| (tgt[f].1 * p).z).fold(f64::INFINITY, f64::min);
+            let clearance = if foot.in_contact[f] { 0.0 } else { cfg.swing_clearance_m };
+            tgt[f].0.z = tgt[f].0.z.max(clearance - lowest);
+        }
+        foot_targets[side] = tgt;
+    }
+
+    // ---- tasks per frame
+    let link = |name: &str| model.link_id(name);
+    let table = &robot.retarget.correspondences;
+    let joint_of = |name: &str| -> Result<BodyJoint, RetargetError> {
+        BodyJoint::ALL.iter().copied().find(|j| j.name() == name).ok_or_else(|| RetargetError::Input {
+            reason: format!("robot.toml [retarget] names unknown human joint '{name}'; valid: {}", BodyJoint::ALL.map(|j| j.name()).join(", ")),
+        })
+    };
+    let mut resolved = Vec::new();
+    for c in table {
+        resolved.push((joint_of(&c.human)?, link(&c.link)?, c.kind, c.stage));
+    }
+    let shoulder_of = |j: BodyJoint| match j {
+        LeftElbow | LeftWrist => Some(LeftShoulder),
+        RightElbow | RightWrist => Some(RightShoulder),
+        _ => None,
+    };
+    let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, ..IkSolver::default() };
+    let q_stand = robot.standing_q()?;
+    let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
+    let mut state: Option<IkState> = None;
+    let mut drift_max = 0.0f64;
+    let mut drift_frames = 0;
+    let mut iterations = 0usize;
+    let mut max_lift = 0.0f64;
+    let mut poses = vec![Isometry3::identity(); model.links.len()];
+    for f in 0..n {
+        let hip_centre = (require(human, f, LeftHip)? + require(human, f, RightHip)?) / 2.0;
+        let root_rot = targets.pelvis_rotation[f];
+        let root_pos = scaled(hip_centre) + root_rot * dims.pelvis_from_hip_centre;
+        let mut stage1 = Vec::new();
+        let mut stage2 = Vec::new();
+        for &(hj, l, kind, stage) in &resolved {
+            let task = match kind {
+                CorrespondenceKind::Root => IkTask { link: l, point_in_link: Vector3::zeros(), target_in_world: root_pos, target_rotation: Some(root_rot), position_weight: cfg.root_weight, rotation_weight: cfg.root_rotation_weight },
+                CorrespondenceKind::Foot => {
+                    let side = if matches!(hj, LeftAnkle | LeftHeel | LeftToe) { 0 } else { 1 };
+                    let (p, r) = foot_targets[side][f];
+                    IkTask { link: l, point_in_link: dims.sole_centre, target_in_world: p, target_rotation: Some(r), position_weight: cfg.foot_weight, rotation_weight: cfg.foot_rotation_weight }
+                }
+                CorrespondenceKind::Orientation => {
+                    IkTask { link: l, point_in_link: Vector3::zeros(), target_in_world: Vector3::zeros(), target_rotation: Some(targets.torso_rotation[f]), position_weight: 0.0, rotation_weight: cfg.torso_rotation_weight }
+                }
+                CorrespondenceKind::Point => {
+                    let p = require(human, f, hj)?;
+                    let target = match (shoulder_of(hj), hj) {
+                        (Some(sj), _) => {
+                            let sh = require(human, f, sj)?;
+                            scaled(sh) + arm_shift(f, sj) + s_arm * (p - sh)
+                        }
+                        (None, LeftShoulder | RightShoulder) => scaled(p) + arm_shift(f, hj),
+                        (None, LeftHip | RightHip | LeftKnee | RightKnee) => scaled(p) + leg_shift(f, hj),
+                        (None, _) => scaled(p),
+                    };
+                    let w = if stage == 1 { cfg.hand_weight } else { cfg.joint_weight };
+                    IkTask { link: l, point_in_link: Vector3::zeros(), target_in_world: target, target_rotation: None, position_weight: w, rotation_weight: 0.0 }
+                }
+            };
+            if stage == 1 { stage1.push(task) } else { stage2.push(task) }
+        }
+        let mut st = state.take().unwrap_or_else(|| IkState { world_from_root: Isometry3::from_parts(Translation3::from(root_pos), root_rot), q: q_stand.clone() });
+        // posture: the previous frame, pulled a little toward the standing pose (smooth, and the
+        // redundant joints such as the wrists stay near neutral)
+        let posture: Vec<f64> = st.q.iter().zip(&q_stand).map(|(q, q0)| q + cfg.posture_to_standing * (q0 - q)).collect();
+        let o1 = solver.solve(model, &mut st, &stage1, &posture);
+        let err1 = task_errors(model, &st, &stage1, &mut poses);
+        let mut both: Vec<IkTask> = stage1
+            .iter()
+            .map(|t| IkTask { position_weight: t.position_weight * cfg.stage1_weight_in_stage2, rotation_weight: t.rotation_weight * cfg.stage1_weight_in_stage2, ..t.clone() })
+            .collect();
+        both.extend(stage2);
+        let o2 = solver.solve(model, &mut st, &both, &posture);
+        let err2 = task_errors(model, &st, &stage1, &mut poses);
+        let drift = err1.iter().zip(&err2).map(|(a, b)| b - a).fold(0.0, f64::max);
+        drift_max = drift_max.max(drift);
+        if drift > cfg.stage1_tolerance_m {
+            drift_frames += 1;
+        }
+        iterations += o1.iterations + o2.iterations;
+        // keep every sole point at or above the floor
+        model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+        let mut lowest = f64::INFINITY;
+        for foot in &robot.feet {
+            let fl = model.link_id(&foot.body)?;
+            for p in &dims.sole_points {
+                lowest = lowest.min((poses[fl] * Point3::from(dims.sole_centre + p)).z);
+            }
+        }
+        let mut out = st.clone();
+        if lowest < 0.0 {
+            out.world_from_root.translation.vector.z -= lowest;
+            max_lift = max_lift.max(-lowest);
+        }
+        motion.root_in_world.push(out.world_from_root.translation.vector);
+        motion.world_from_root_rotation.push(out.world_from_root.rotation);
+        motion.q.push(out.q.clone());
+        state = Some(st);
+    }
+    // ---- joint velocity report
+    let mut velocity_limit_frames = Vec::new();
+    for f in 1..n {
+        if model.joints.iter().enumerate().any(|(j, joint)| (motion.q[f][j] - motion.q[f - 1][j]).abs() * human.fps > joint.limits.velocity_rad_per_s) {
+            velocity_limit_frames.push(f);
+        }
+    }
+    let stats = RetargetStats {
+        frames: n,
+        scale: s,
+        arm_scale: s_arm,
+        human_floor_z_m: floor,
+        contact_frames: [0, 1].map(|i| targets.feet[i].in_contact.iter().filter(|c| **c).count()),
+        stage1_drift_max_m: drift_max,
+        stage1_drift_frames: drift_frames,
+        velocity_limit_frames,
+        mean_iterations: iterations as f64 / n as f64,
+        max_floor_lift_m: max_lift,
+        solve_s: t0.elapsed().as_secs_f64(),
+    };
+    Ok(RetargetOutput { motion, stats })
+}
+
+/// Position error of each task at a state (m).
+fn task_errors(model: &RobotModel, st: &IkState, tasks: &[IkTask], poses: &mut [Isometry3<f64>]) -> Vec<f64> {
+    model.forward_kinematics_into(&st.world_from_root, &st.q, poses).expect("dof");
+    tasks
+        .iter()
+        .map(|t| if t.position_weight > 0.0 { (poses[t.link] * Point3::from(t.point_in_link) - Point3::from(t.target_in_world)).norm() } else { 0.0 })
+        .collect()
+}
