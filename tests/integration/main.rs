@@ -11,3 +11,4 @@ mod holosoma_in;
 mod validate_known;
 mod check_cli;
 mod retarget_ik;
+mod retarget_real;
