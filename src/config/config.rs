@@ -87,7 +87,7 @@ impl Default for RetargetSection {
             stage1_tolerance_m: 0.002,
             iterations: 20,
             swing_clearance_m: 0.01,
-            posture_weight: 0.01,
+            posture_weight: 0.2,
             posture_to_standing: 0.1,
         }
     }

@@ -57,11 +57,14 @@ pub struct IkSolver {
     pub posture_weight: f64,
     /// Stop when the largest step component falls below this (rad or m; default 1e-6).
     pub min_step: f64,
+    /// … or when a step lowers the cost by less than this share (default 1e-6): near a
+    /// singularity (a straight limb) Gauss–Newton only halves its distance per step.
+    pub min_relative_gain: f64,
 }
 
 impl Default for IkSolver {
     fn default() -> Self {
-        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4, min_step: 1e-6 }
+        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4, min_step: 1e-6, min_relative_gain: 1e-6 }
     }
 }
 
@@ -189,7 +192,7 @@ impl IkSolver {
                 let mut changed = false;
                 for k in 0..n {
                     let d = delta[6 + k];
-                    if !frozen[k] && ((state.q[k] <= lo[k] + 1e-12 && d < 0.0) || (state.q[k] >= hi[k] - 1e-12 && d > 0.0)) {
+                    if !frozen[k] && ((state.q[k] <= lo[k] + 1e-9 && d < -1e-9) || (state.q[k] >= hi[k] - 1e-9 && d > 1e-9)) {
                         frozen[k] = true;
                         changed = true;
                     }
@@ -213,10 +216,11 @@ impl IkSolver {
             }
             let Some((next, c)) = accepted else { break };
             let moved = alpha * delta.amax();
+            let relative_gain = (cost - c) / cost.max(1e-300);
             *state = next;
             cost = c;
             (pmax, rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
-            if moved < self.min_step {
+            if moved < self.min_step || relative_gain < self.min_relative_gain {
                 break;
             }
         }

@@ -49,6 +49,8 @@ pub struct RetargetOutput {
 struct RobotDims {
     leg_m: f64,
     arm_m: f64,
+    upper_arm_m: f64,
+    forearm_m: f64,
     /// Pelvis origin relative to the hip centre, in the pelvis frame.
     pelvis_from_hip_centre: Vector3<f64>,
     /// Sole centre in the foot link frame, and the sole points relative to it.
@@ -83,6 +85,8 @@ fn robot_dims(model: &RobotModel, robot: &RobotConfig) -> Result<RobotDims, Reta
     Ok(RobotDims {
         leg_m: (hip - knee).norm() + (knee - ankle).norm() - centre.z,
         arm_m: (shoulder - elbow).norm() + (elbow - wrist).norm(),
+        upper_arm_m: (shoulder - elbow).norm(),
+        forearm_m: (elbow - wrist).norm(),
         pelvis_from_hip_centre: -(hip + hip_r) / 2.0,
         sole_centre: centre,
         sole_points,
@@ -210,11 +214,6 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     for c in table {
         resolved.push((joint_of(&c.human)?, link(&c.link)?, c.kind, c.stage));
     }
-    let shoulder_of = |j: BodyJoint| match j {
-        LeftElbow | LeftWrist => Some(LeftShoulder),
-        RightElbow | RightWrist => Some(RightShoulder),
-        _ => None,
-    };
     let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, ..IkSolver::default() };
     let q_stand = robot.standing_q()?;
     let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
@@ -243,14 +242,24 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                 }
                 CorrespondenceKind::Point => {
                     let p = require(human, f, hj)?;
-                    let target = match (shoulder_of(hj), hj) {
-                        (Some(sj), _) => {
-                            let sh = require(human, f, sj)?;
-                            scaled(sh) + arm_shift(f, sj) + s_arm * (p - sh)
-                        }
-                        (None, LeftShoulder | RightShoulder) => scaled(p) + arm_shift(f, hj),
-                        (None, LeftHip | RightHip | LeftKnee | RightKnee) => scaled(p) + leg_shift(f, hj),
-                        (None, _) => scaled(p),
+                    // arms by direction: the robot's own segment lengths along the human's upper
+                    // arm and forearm directions, from the (scaled, shifted) shoulder, so hand and
+                    // elbow targets agree with each other and with the robot's reach
+                    let arm = |sj: BodyJoint, ej: BodyJoint, wj: BodyJoint| -> Result<(Vector3<f64>, Vector3<f64>), RetargetError> {
+                        let (sh, el, wr) = (require(human, f, sj)?, require(human, f, ej)?, require(human, f, wj)?);
+                        let base = scaled(sh) + arm_shift(f, sj);
+                        let elbow = base + dims.upper_arm_m * (el - sh).try_normalize(1e-9).unwrap_or(-Vector3::z());
+                        let wrist = elbow + dims.forearm_m * (wr - el).try_normalize(1e-9).unwrap_or(-Vector3::z());
+                        Ok((elbow, wrist))
+                    };
+                    let target = match hj {
+                        LeftElbow => arm(LeftShoulder, LeftElbow, LeftWrist)?.0,
+                        LeftWrist => arm(LeftShoulder, LeftElbow, LeftWrist)?.1,
+                        RightElbow => arm(RightShoulder, RightElbow, RightWrist)?.0,
+                        RightWrist => arm(RightShoulder, RightElbow, RightWrist)?.1,
+                        LeftShoulder | RightShoulder => scaled(p) + arm_shift(f, hj),
+                        LeftHip | RightHip | LeftKnee | RightKnee => scaled(p) + leg_shift(f, hj),
+                        _ => scaled(p),
                     };
                     let w = if stage == 1 { cfg.hand_weight } else { cfg.joint_weight };
                     IkTask { link: l, point_in_link: Vector3::zeros(), target_in_world: target, target_rotation: None, position_weight: w, rotation_weight: 0.0 }

@@ -31,3 +31,60 @@ fn mujoco_and_rapier_agree_on_99_percent_of_frames_on_a_retargeted_mocap_walk() 
     assert!(m.rapier_contact_agreement >= 0.99, "{:?}", m.rapier_disagreements);
     assert!(m.rapier_depth_diff_mm.max < 0.1);
 }
+
+/// The human motion mirrored through the sagittal plane (y → −y), left and right swapped.
+fn mirrored(m: &mimic::body::HumanMotion) -> mimic::body::HumanMotion {
+    use mimic::body::BodyJoint;
+    let mut out = m.clone();
+    out.rotations = None;
+    for p in out.positions.iter_mut() {
+        p.y = -p.y;
+    }
+    let mut sources = m.canonical.sources;
+    for j in BodyJoint::ALL {
+        let name = j.name();
+        let other = if let Some(rest) = name.strip_prefix("left_") { format!("right_{rest}") } else if let Some(rest) = name.strip_prefix("right_") { format!("left_{rest}") } else { continue };
+        let o = BodyJoint::ALL.iter().find(|k| k.name() == other).unwrap();
+        sources[j.index()] = m.canonical.sources[o.index()];
+    }
+    out.canonical.sources = sources;
+    out
+}
+
+#[test]
+fn a_mirrored_human_motion_gives_the_mirrored_robot_motion() {
+    let mut config = Config::default();
+    if let Ok(it) = std::env::var("MIRROR_IT") { config.retarget.iterations = it.parse().unwrap(); }
+    let MotionInput::Mocap(human) = read_input(&[bandai("dataset-1_walk-left_normal_001.bvh")], &config.input).unwrap() else { panic!() };
+    let mut plain = human.clone();
+    plain.rotations = None;
+    let robot = crate::common::g1_config();
+    let model = crate::common::g1_model();
+    let a = mimic::retarget::run(&plain, &robot, &model, &config.retarget).unwrap().motion;
+    let b = mimic::retarget::run(&mirrored(&human), &robot, &model, &config.retarget).unwrap().motion;
+    // joint mirror: swap left/right; roll and yaw joints change sign, pitch joints (and knees, elbows) keep it
+    let names = &robot.joints;
+    let map: Vec<(usize, f64)> = names
+        .iter()
+        .map(|n| {
+            let other = if let Some(r) = n.strip_prefix("left_") { format!("right_{r}") } else if let Some(r) = n.strip_prefix("right_") { format!("left_{r}") } else { n.clone() };
+            let sign = if n.contains("roll") || n.contains("yaw") { -1.0 } else { 1.0 };
+            (names.iter().position(|x| *x == other).unwrap(), sign)
+        })
+        .collect();
+    let (mut worst_q, mut worst_p, mut worst_r) = (0.0f64, 0.0f64, 0.0f64);
+    for f in 0..a.n_frames() {
+        for (j, (k, sign)) in map.iter().enumerate() {
+            let d = (b.q[f][*k] - sign * a.q[f][j]).abs();
+            if d > worst_q && std::env::var_os("MIRROR_DEBUG").is_some() { println!("f{f} {} {d:.3e} a {:.4} b {:.4}", names[j], a.q[f][j], b.q[f][*k]); }
+            worst_q = worst_q.max(d);
+        }
+        let (pa, pb) = (a.root_in_world[f], b.root_in_world[f]);
+        worst_p = worst_p.max((pb - nalgebra::Vector3::new(pa.x, -pa.y, pa.z)).norm());
+        let qa = a.world_from_root_rotation[f];
+        let mirrored = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qa.w, -qa.i, qa.j, -qa.k));
+        worst_r = worst_r.max(mirrored.angle_to(&b.world_from_root_rotation[f]));
+    }
+    println!("mirror: worst joint {worst_q:.2e} rad, root {worst_p:.2e} m, root rotation {worst_r:.2e} rad");
+    assert!(worst_q < 1e-3 && worst_p < 1e-3 && worst_r < 1e-3);
+}
