@@ -62,7 +62,12 @@ pub struct RetargetSection {
     /// Lowest sole height of a foot the human holds off the floor (m; default 0.01: twice the
     /// validator's 5 mm contact tolerance, so a swing foot never grazes the floor).
     pub swing_clearance_m: f64,
-    /// Weight of the posture term (1/rad²; default 0.01): smooths frame to frame and settles
+    /// Gap kept between the capsules of robot.toml's collision groups, and between floor links
+    /// and the floor (m; default 0.01: twice the validator's 5 mm self-collision margin).
+    pub collision_margin_m: f64,
+    /// Weight of the avoidance tasks (1/m²; default 1000: above every tracking task).
+    pub collision_weight: f64,
+    /// Weight of the posture term (1/rad²; default 0.2): smooths frame to frame and settles
     /// the joints no task determines (wrists, shoulder yaw).
     pub posture_weight: f64,
     /// The posture is the previous frame moved this share toward the standing pose (default 0.1).
@@ -87,6 +92,8 @@ impl Default for RetargetSection {
             stage1_tolerance_m: 0.002,
             iterations: 20,
             swing_clearance_m: 0.01,
+            collision_margin_m: 0.01,
+            collision_weight: 1000.0,
             posture_weight: 0.2,
             posture_to_standing: 0.1,
         }

@@ -35,6 +35,8 @@ pub struct RetargetStats {
     pub velocity_limit_frames: Vec<usize>,
     /// Mean IK iterations per frame (both stages).
     pub mean_iterations: f64,
+    /// Frames where collision avoidance or the floor constraint had to act.
+    pub avoidance_frames: usize,
     /// Largest lift applied to keep every sole point at or above the floor (m).
     pub max_floor_lift_m: f64,
     pub solve_s: f64,
@@ -214,6 +216,36 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     for c in table {
         resolved.push((joint_of(&c.human)?, link(&c.link)?, c.kind, c.stage));
     }
+    // collision proxies; pairs already closer than the margin in the standing pose are structural
+    // (neighbouring links) and skipped
+    let mut capsule_of = std::collections::BTreeMap::new();
+    let mut names: Vec<&String> = robot.retarget.floor_links.iter().collect();
+    for g in &robot.retarget.collision_groups {
+        names.extend(g.moving.iter().chain(&g.against));
+    }
+    for name in names {
+        if !capsule_of.contains_key(name) {
+            if let Some(c) = super::LinkCapsule::fit(model, robot, name)? {
+                capsule_of.insert(name.clone(), c);
+            }
+        }
+    }
+    let stand_poses = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &robot.standing_q()?)?;
+    let mut pairs: Vec<(super::LinkCapsule, super::LinkCapsule)> = Vec::new();
+    for g in &robot.retarget.collision_groups {
+        for m in &g.moving {
+            for a in &g.against {
+                let (Some(cm), Some(ca)) = (capsule_of.get(m), capsule_of.get(a)) else { continue };
+                let (m0, m1) = cm.world(&stand_poses);
+                let (a0, a1) = ca.world(&stand_poses);
+                let (p, q) = super::collision_proxy::closest_points(&m0, &m1, &a0, &a1);
+                if (p - q).norm() - cm.radius_m - ca.radius_m > cfg.collision_margin_m {
+                    pairs.push((cm.clone(), ca.clone()));
+                }
+            }
+        }
+    }
+    let floor_caps: Vec<super::LinkCapsule> = robot.retarget.floor_links.iter().filter_map(|n| capsule_of.get(n).cloned()).collect();
     let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, ..IkSolver::default() };
     let q_stand = robot.standing_q()?;
     let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
@@ -222,6 +254,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let mut drift_frames = 0;
     let mut iterations = 0usize;
     let mut max_lift = 0.0f64;
+    let mut avoided_frames = 0usize;
     let mut poses = vec![Isometry3::identity(); model.links.len()];
     for f in 0..n {
         let hip_centre = (require(human, f, LeftHip)? + require(human, f, RightHip)?) / 2.0;
@@ -279,6 +312,44 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             .collect();
         both.extend(stage2);
         let o2 = solver.solve(model, &mut st, &both, &posture);
+        // avoidance: push apart capsules closer than the margin, lift floor links, re-solve
+        let mut avoided = false;
+        for _pass in 0..3 {
+            model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+            let mut extra = Vec::new();
+            for (cm, ca) in &pairs {
+                let (m0, m1) = cm.world(&poses);
+                let (a0, a1) = ca.world(&poses);
+                let (p, q) = super::collision_proxy::closest_points(&m0, &m1, &a0, &a1);
+                let dist = (p - q).norm();
+                let gap = dist - cm.radius_m - ca.radius_m;
+                if gap < cfg.collision_margin_m && dist > 1e-9 {
+                    let n = (p - q) / dist;
+                    let point_in_link = (poses[cm.link].inverse() * Point3::from(p)).coords;
+                    extra.push(IkTask { link: cm.link, point_in_link, target_in_world: p + n * (cfg.collision_margin_m - gap), target_rotation: None, position_weight: cfg.collision_weight, rotation_weight: 0.0 });
+                }
+            }
+            for c in &floor_caps {
+                let (a0, a1) = c.world(&poses);
+                let low = if a0.z < a1.z { a0 } else { a1 };
+                if low.z - c.radius_m < cfg.collision_margin_m {
+                    let point_in_link = (poses[c.link].inverse() * Point3::from(low)).coords;
+                    let target = Vector3::new(low.x, low.y, c.radius_m + cfg.collision_margin_m);
+                    extra.push(IkTask { link: c.link, point_in_link, target_in_world: target, target_rotation: None, position_weight: cfg.collision_weight, rotation_weight: 0.0 });
+                }
+            }
+            if extra.is_empty() {
+                break;
+            }
+            avoided = true;
+            let mut with = both.clone();
+            with.extend(extra);
+            let o = solver.solve(model, &mut st, &with, &posture);
+            iterations += o.iterations;
+        }
+        if avoided {
+            avoided_frames += 1;
+        }
         let err2 = task_errors(model, &st, &stage1, &mut poses);
         let drift = err1.iter().zip(&err2).map(|(a, b)| b - a).fold(0.0, f64::max);
         drift_max = drift_max.max(drift);
@@ -322,6 +393,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         stage1_drift_frames: drift_frames,
         velocity_limit_frames,
         mean_iterations: iterations as f64 / n as f64,
+        avoidance_frames: avoided_frames,
         max_floor_lift_m: max_lift,
         solve_s: t0.elapsed().as_secs_f64(),
     };

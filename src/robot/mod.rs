@@ -6,7 +6,7 @@ mod robot_error;
 mod robot_model;
 mod robot_motion;
 
-pub use robot_config::{Correspondence, CorrespondenceKind, RetargetTable, FootConfig, LimitsSource, ModelFiles, MotorGroup, PhysicsConfig, RobotConfig, SoleSphere, SourcePackage};
+pub use robot_config::{CollisionGroup, Correspondence, CorrespondenceKind, RetargetTable, FootConfig, LimitsSource, ModelFiles, MotorGroup, PhysicsConfig, RobotConfig, SoleSphere, SourcePackage};
 pub use robot_motion::RobotMotion;
 pub use collision_mesh::collision_mesh_vertices;
 pub use robot_error::RobotError;

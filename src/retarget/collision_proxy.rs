@@ -1,0 +1,66 @@
+//! Self-collision and floor proxies for retargeting: one bounding capsule per link, fitted to the
+//! link's URDF collision mesh (principal axis of the vertices; radius = the largest vertex
+//! distance from the axis segment, so the capsule contains the mesh).
+
+use nalgebra::{Isometry3, Point3, SymmetricEigen, Vector3};
+
+use super::RetargetError;
+use crate::robot::{LinkId, RobotConfig, RobotModel, collision_mesh_vertices};
+
+/// A capsule fixed on a link: segment a–b (link frame) and radius.
+#[derive(Debug, Clone)]
+pub struct LinkCapsule {
+    pub link: LinkId,
+    pub name: String,
+    pub a: Vector3<f64>,
+    pub b: Vector3<f64>,
+    pub radius_m: f64,
+}
+
+fn closest_on_segment(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
+    let ab = b - a;
+    let t = if ab.norm_squared() < 1e-18 { 0.0 } else { ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0) };
+    a + ab * t
+}
+
+/// Closest points of two segments (p on the first, q on the second), by alternating projection
+/// from the midpoints (exact for the 3D segment pairs met here within a few steps).
+pub fn closest_points(a0: &Vector3<f64>, a1: &Vector3<f64>, b0: &Vector3<f64>, b1: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let mut p = (a0 + a1) / 2.0;
+    let mut q = closest_on_segment(&p, b0, b1);
+    for _ in 0..8 {
+        p = closest_on_segment(&q, a0, a1);
+        q = closest_on_segment(&p, b0, b1);
+    }
+    (p, q)
+}
+
+impl LinkCapsule {
+    /// Fits a bounding capsule to a link's collision mesh; `None` when the link has no mesh.
+    pub fn fit(model: &RobotModel, robot: &RobotConfig, name: &str) -> Result<Option<Self>, RetargetError> {
+        let verts = collision_mesh_vertices(robot, name)?;
+        if verts.len() < 4 {
+            return Ok(None);
+        }
+        let n = verts.len() as f64;
+        let c = verts.iter().sum::<Vector3<f64>>() / n;
+        let cov = verts.iter().fold(nalgebra::Matrix3::zeros(), |m, v| m + (v - c) * (v - c).transpose()) / n;
+        let eig = SymmetricEigen::new(cov);
+        let k = eig.eigenvalues.imax();
+        let u: Vector3<f64> = eig.eigenvectors.column(k).into();
+        let (tmin, tmax) = verts.iter().map(|v| (v - c).dot(&u)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| (lo.min(t), hi.max(t)));
+        let r_line = verts.iter().map(|v| ((v - c) - u * (v - c).dot(&u)).norm()).fold(0.0, f64::max);
+        // shorten the segment by the radius at each end (the hemispheres cover the ends) …
+        let (t0, t1) = if tmax - tmin > 2.0 * r_line { (tmin + r_line, tmax - r_line) } else { ((tmin + tmax) / 2.0, (tmin + tmax) / 2.0) };
+        let (a, b) = (c + u * t0, c + u * t1);
+        // … and take the radius that really contains every vertex
+        let radius_m = verts.iter().map(|v| (v - closest_on_segment(v, &a, &b)).norm()).fold(0.0, f64::max);
+        Ok(Some(Self { link: model.link_id(name)?, name: name.to_string(), a, b, radius_m }))
+    }
+
+    /// The segment in the world at the given link poses.
+    pub fn world(&self, poses: &[Isometry3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
+        let t = &poses[self.link];
+        ((t * Point3::from(self.a)).coords, (t * Point3::from(self.b)).coords)
+    }
+}
