@@ -197,7 +197,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             }
             // no sole point under the floor at the target orientation, and a swing foot clears
             // the floor by `swing_clearance_m` (a foot grazing the floor while moving would slide)
-            let lowest = dims.sole_points.iter().map(|p| (tgt[f].1 * p).z).fold(f64::INFINITY, f64::min);
+            let mirror = if side == 0 { 1.0 } else { -1.0 };
+            let lowest = dims.sole_points.iter().map(|p| (tgt[f].1 * Vector3::new(p.x, mirror * p.y, p.z)).z).fold(f64::INFINITY, f64::min);
             let clearance = if foot.in_contact[f] { 0.0 } else { cfg.swing_clearance_m };
             tgt[f].0.z = tgt[f].0.z.max(clearance - lowest);
         }
@@ -225,7 +226,21 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     }
     for name in names {
         if !capsule_of.contains_key(name) {
-            if let Some(c) = super::LinkCapsule::fit(model, robot, name)? {
+            // right-side proxies are the left ones mirrored (y → −y in the link frame): the G1 is
+            // left–right symmetric (FK agrees to 10 µm), and mirrored proxies keep the whole
+            // retarget exactly mirror-symmetric, which separately fitted meshes would not
+            let mirrored_from = name.strip_prefix("right_").map(|r| format!("left_{r}")).filter(|l| model.link_id(l).is_ok());
+            let fitted = match &mirrored_from {
+                Some(left) => super::LinkCapsule::fit(model, robot, left)?.map(|c| super::LinkCapsule {
+                    link: model.link_id(name).expect("checked"),
+                    name: name.clone(),
+                    a: Vector3::new(c.a.x, -c.a.y, c.a.z),
+                    b: Vector3::new(c.b.x, -c.b.y, c.b.z),
+                    radius_m: c.radius_m,
+                }),
+                None => super::LinkCapsule::fit(model, robot, name)?,
+            };
+            if let Some(c) = fitted {
                 capsule_of.insert(name.clone(), c);
             }
         }
@@ -362,8 +377,10 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         let mut lowest = f64::INFINITY;
         for foot in &robot.feet {
             let fl = model.link_id(&foot.body)?;
+            let mirror = if foot.side == robot.feet[0].side { 1.0 } else { -1.0 };
             for p in &dims.sole_points {
-                lowest = lowest.min((poses[fl] * Point3::from(dims.sole_centre + p)).z);
+                let v = dims.sole_centre + p;
+                lowest = lowest.min((poses[fl] * Point3::new(v.x, mirror * v.y, v.z)).z);
             }
         }
         let mut out = st.clone();

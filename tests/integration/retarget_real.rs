@@ -53,8 +53,7 @@ fn mirrored(m: &mimic::body::HumanMotion) -> mimic::body::HumanMotion {
 
 #[test]
 fn a_mirrored_human_motion_gives_the_mirrored_robot_motion() {
-    let mut config = Config::default();
-    if let Ok(it) = std::env::var("MIRROR_IT") { config.retarget.iterations = it.parse().unwrap(); }
+    let config = Config::default();
     let MotionInput::Mocap(human) = read_input(&[bandai("dataset-1_walk-left_normal_001.bvh")], &config.input).unwrap() else { panic!() };
     let mut plain = human.clone();
     plain.rotations = None;
@@ -75,9 +74,7 @@ fn a_mirrored_human_motion_gives_the_mirrored_robot_motion() {
     let (mut worst_q, mut worst_p, mut worst_r) = (0.0f64, 0.0f64, 0.0f64);
     for f in 0..a.n_frames() {
         for (j, (k, sign)) in map.iter().enumerate() {
-            let d = (b.q[f][*k] - sign * a.q[f][j]).abs();
-            if d > worst_q && std::env::var_os("MIRROR_DEBUG").is_some() { println!("f{f} {} {d:.3e} a {:.4} b {:.4}", names[j], a.q[f][j], b.q[f][*k]); }
-            worst_q = worst_q.max(d);
+            worst_q = worst_q.max((b.q[f][*k] - sign * a.q[f][j]).abs());
         }
         let (pa, pb) = (a.root_in_world[f], b.root_in_world[f]);
         worst_p = worst_p.max((pb - nalgebra::Vector3::new(pa.x, -pa.y, pa.z)).norm());
