@@ -67,6 +67,8 @@ pub struct RetargetSection {
     pub collision_margin_m: f64,
     /// Weight of the avoidance tasks (1/m²; default 1000: above every tracking task).
     pub collision_weight: f64,
+    /// Capsules fitted per collision link, stacked along its mesh's principal axis (default 3).
+    pub capsules_per_link: usize,
     /// Weight of the posture term (1/rad²; default 0.2): smooths frame to frame and settles
     /// the joints no task determines (wrists, shoulder yaw).
     pub posture_weight: f64,
@@ -94,6 +96,7 @@ impl Default for RetargetSection {
             swing_clearance_m: 0.01,
             collision_margin_m: 0.01,
             collision_weight: 1000.0,
+            capsules_per_link: 3,
             posture_weight: 0.2,
             posture_to_standing: 0.1,
         }

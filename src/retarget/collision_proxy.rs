@@ -1,6 +1,6 @@
-//! Self-collision and floor proxies for retargeting: one bounding capsule per link, fitted to the
-//! link's URDF collision mesh (principal axis of the vertices; radius = the largest vertex
-//! distance from the axis segment, so the capsule contains the mesh).
+//! Self-collision and floor proxies for retargeting: a few bounding capsules per link, fitted to
+//! slices of the link's URDF collision mesh (principal axis of each slice's vertices; radius =
+//! the largest vertex distance from the axis segment, so the capsules contain the mesh).
 
 use nalgebra::{Isometry3, Point3, SymmetricEigen, Vector3};
 
@@ -35,27 +35,51 @@ pub fn closest_points(a0: &Vector3<f64>, a1: &Vector3<f64>, b0: &Vector3<f64>, b
     (p, q)
 }
 
+/// Principal axis (unit) and centroid of a point set.
+fn principal_axis(verts: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
+    let n = verts.len() as f64;
+    let c = verts.iter().sum::<Vector3<f64>>() / n;
+    let cov = verts.iter().fold(nalgebra::Matrix3::zeros(), |m, v| m + (v - c) * (v - c).transpose()) / n;
+    let eig = SymmetricEigen::new(cov);
+    let k = eig.eigenvalues.imax();
+    (c, eig.eigenvectors.column(k).into())
+}
+
+/// The bounding capsule of a point set along its principal axis.
+fn bounding_capsule(verts: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>, f64) {
+    let (c, u) = principal_axis(verts);
+    let (tmin, tmax) = verts.iter().map(|v| (v - c).dot(&u)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| (lo.min(t), hi.max(t)));
+    let r_line = verts.iter().map(|v| ((v - c) - u * (v - c).dot(&u)).norm()).fold(0.0, f64::max);
+    // shorten the segment by the radius at each end (the hemispheres cover the ends) …
+    let (t0, t1) = if tmax - tmin > 2.0 * r_line { (tmin + r_line, tmax - r_line) } else { ((tmin + tmax) / 2.0, (tmin + tmax) / 2.0) };
+    let (a, b) = (c + u * t0, c + u * t1);
+    // … and take the radius that really contains every vertex
+    let r = verts.iter().map(|v| (v - closest_on_segment(v, &a, &b)).norm()).fold(0.0, f64::max);
+    (a, b, r)
+}
+
 impl LinkCapsule {
-    /// Fits a bounding capsule to a link's collision mesh; `None` when the link has no mesh.
-    pub fn fit(model: &RobotModel, robot: &RobotConfig, name: &str) -> Result<Option<Self>, RetargetError> {
+    /// Bounding capsules of a link's collision mesh: the vertices split into `slices` equal
+    /// groups along the mesh's principal axis, one capsule per group (a boxy torso becomes a
+    /// stack of slim capsules instead of one fat one). Empty when the link has no mesh.
+    pub fn fit(model: &RobotModel, robot: &RobotConfig, name: &str, slices: usize) -> Result<Vec<Self>, RetargetError> {
         let verts = collision_mesh_vertices(robot, name)?;
-        if verts.len() < 4 {
-            return Ok(None);
+        let slices = slices.max(1);
+        if verts.len() < 4 * slices {
+            return Ok(Vec::new());
         }
-        let n = verts.len() as f64;
-        let c = verts.iter().sum::<Vector3<f64>>() / n;
-        let cov = verts.iter().fold(nalgebra::Matrix3::zeros(), |m, v| m + (v - c) * (v - c).transpose()) / n;
-        let eig = SymmetricEigen::new(cov);
-        let k = eig.eigenvalues.imax();
-        let u: Vector3<f64> = eig.eigenvectors.column(k).into();
-        let (tmin, tmax) = verts.iter().map(|v| (v - c).dot(&u)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| (lo.min(t), hi.max(t)));
-        let r_line = verts.iter().map(|v| ((v - c) - u * (v - c).dot(&u)).norm()).fold(0.0, f64::max);
-        // shorten the segment by the radius at each end (the hemispheres cover the ends) …
-        let (t0, t1) = if tmax - tmin > 2.0 * r_line { (tmin + r_line, tmax - r_line) } else { ((tmin + tmax) / 2.0, (tmin + tmax) / 2.0) };
-        let (a, b) = (c + u * t0, c + u * t1);
-        // … and take the radius that really contains every vertex
-        let radius_m = verts.iter().map(|v| (v - closest_on_segment(v, &a, &b)).norm()).fold(0.0, f64::max);
-        Ok(Some(Self { link: model.link_id(name)?, name: name.to_string(), a, b, radius_m }))
+        let link = model.link_id(name)?;
+        let (c, u) = principal_axis(&verts);
+        let mut sorted = verts.clone();
+        sorted.sort_by(|a, b| (a - c).dot(&u).total_cmp(&(b - c).dot(&u)));
+        let per = sorted.len().div_ceil(slices);
+        Ok(sorted
+            .chunks(per)
+            .map(|group| {
+                let (a, b, radius_m) = bounding_capsule(group);
+                Self { link, name: name.to_string(), a, b, radius_m }
+            })
+            .collect())
     }
 
     /// The segment in the world at the given link poses.

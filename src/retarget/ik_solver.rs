@@ -57,7 +57,7 @@ pub struct IkSolver {
     pub posture_weight: f64,
     /// Stop when the largest step component falls below this (rad or m; default 1e-6).
     pub min_step: f64,
-    /// … or when a step lowers the cost by less than this share (default 1e-6): near a
+    /// … or when a step lowers the cost by less than this share (default 1e-10): near a
     /// singularity (a straight limb) Gauss–Newton only halves its distance per step.
     pub min_relative_gain: f64,
 }

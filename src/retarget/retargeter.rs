@@ -40,6 +40,12 @@ pub struct RetargetStats {
     /// Largest lift applied to keep every sole point at or above the floor (m).
     pub max_floor_lift_m: f64,
     pub solve_s: f64,
+    /// Of which: reading the robot's meshes and fitting proxies (once per call), and the per-frame loop.
+    pub setup_s: f64,
+    pub per_frame_loop_s: f64,
+    /// The human's own foot sliding (mm/frame at the robot's scale): horizontal motion of the lower
+    /// sole joint (heel or toe) between consecutive contact frames, the yardstick for the robot's.
+    pub human_foot_sliding_mm_per_frame: crate::validate::MeanP95,
 }
 
 pub struct RetargetOutput {
@@ -217,8 +223,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     for c in table {
         resolved.push((joint_of(&c.human)?, link(&c.link)?, c.kind, c.stage));
     }
-    // collision proxies; pairs already closer than the margin in the standing pose are structural
-    // (neighbouring links) and skipped
+    // collision proxies; pairs already closer than the margin in the zero pose are structural
+    // (neighbouring links; the validator's rule too) and skipped
     let mut capsule_of = std::collections::BTreeMap::new();
     let mut names: Vec<&String> = robot.retarget.floor_links.iter().collect();
     for g in &robot.retarget.collision_groups {
@@ -231,36 +237,43 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             // retarget exactly mirror-symmetric, which separately fitted meshes would not
             let mirrored_from = name.strip_prefix("right_").map(|r| format!("left_{r}")).filter(|l| model.link_id(l).is_ok());
             let fitted = match &mirrored_from {
-                Some(left) => super::LinkCapsule::fit(model, robot, left)?.map(|c| super::LinkCapsule {
-                    link: model.link_id(name).expect("checked"),
-                    name: name.clone(),
-                    a: Vector3::new(c.a.x, -c.a.y, c.a.z),
-                    b: Vector3::new(c.b.x, -c.b.y, c.b.z),
-                    radius_m: c.radius_m,
-                }),
-                None => super::LinkCapsule::fit(model, robot, name)?,
+                Some(left) => super::LinkCapsule::fit(model, robot, left, cfg.capsules_per_link)?
+                    .into_iter()
+                    .map(|c| super::LinkCapsule {
+                        link: model.link_id(name).expect("checked"),
+                        name: name.clone(),
+                        a: Vector3::new(c.a.x, -c.a.y, c.a.z),
+                        b: Vector3::new(c.b.x, -c.b.y, c.b.z),
+                        radius_m: c.radius_m,
+                    })
+                    .collect(),
+                None => super::LinkCapsule::fit(model, robot, name, cfg.capsules_per_link)?,
             };
-            if let Some(c) = fitted {
-                capsule_of.insert(name.clone(), c);
-            }
+            capsule_of.insert(name.clone(), fitted);
         }
     }
-    let stand_poses = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &robot.standing_q()?)?;
+    let stand_poses = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
     let mut pairs: Vec<(super::LinkCapsule, super::LinkCapsule)> = Vec::new();
     for g in &robot.retarget.collision_groups {
         for m in &g.moving {
             for a in &g.against {
-                let (Some(cm), Some(ca)) = (capsule_of.get(m), capsule_of.get(a)) else { continue };
-                let (m0, m1) = cm.world(&stand_poses);
-                let (a0, a1) = ca.world(&stand_poses);
-                let (p, q) = super::collision_proxy::closest_points(&m0, &m1, &a0, &a1);
-                if (p - q).norm() - cm.radius_m - ca.radius_m > cfg.collision_margin_m {
-                    pairs.push((cm.clone(), ca.clone()));
+                let (Some(cms), Some(cas)) = (capsule_of.get(m), capsule_of.get(a)) else { continue };
+                for cm in cms {
+                    for ca in cas {
+                        let (m0, m1) = cm.world(&stand_poses);
+                        let (a0, a1) = ca.world(&stand_poses);
+                        let (p, q) = super::collision_proxy::closest_points(&m0, &m1, &a0, &a1);
+                        if (p - q).norm() - cm.radius_m - ca.radius_m > cfg.collision_margin_m {
+                            pairs.push((cm.clone(), ca.clone()));
+                        }
+                    }
                 }
             }
         }
     }
-    let floor_caps: Vec<super::LinkCapsule> = robot.retarget.floor_links.iter().filter_map(|n| capsule_of.get(n).cloned()).collect();
+    let floor_caps: Vec<super::LinkCapsule> = robot.retarget.floor_links.iter().filter_map(|n| capsule_of.get(n)).flatten().cloned().collect();
+    let setup_s = t0.elapsed().as_secs_f64();
+    let t_loop = Instant::now();
     let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, ..IkSolver::default() };
     let q_stand = robot.standing_q()?;
     let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
@@ -393,6 +406,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         motion.q.push(out.q.clone());
         state = Some(st);
     }
+    let loop_s = t_loop.elapsed().as_secs_f64();
     // ---- joint velocity report
     let mut velocity_limit_frames = Vec::new();
     for f in 1..n {
@@ -400,6 +414,20 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             velocity_limit_frames.push(f);
         }
     }
+    // the human's own sliding, same contact frames as planted, at the robot's scale
+    let mut hs = Vec::new();
+    for (side, (heel, toe)) in [(LeftHeel, LeftToe), (RightHeel, RightToe)].iter().enumerate() {
+        for f in 1..n {
+            if !(targets.feet[side].in_contact[f] && targets.feet[side].in_contact[f - 1]) {
+                continue;
+            }
+            let (h, t) = (require(human, f, *heel)?, require(human, f, *toe)?);
+            let lower = if h.z <= t.z { *heel } else { *toe };
+            let d = require(human, f, lower)? - require(human, f - 1, lower)?;
+            hs.push(s * (d.x * d.x + d.y * d.y).sqrt() * 1000.0);
+        }
+    }
+    let human_sliding = crate::validate::MeanP95 { mean: crate::validate::mean(&hs), p95: crate::validate::percentile(&hs, 95.0) };
     let stats = RetargetStats {
         frames: n,
         scale: s,
@@ -413,6 +441,9 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         avoidance_frames: avoided_frames,
         max_floor_lift_m: max_lift,
         solve_s: t0.elapsed().as_secs_f64(),
+        setup_s,
+        per_frame_loop_s: loop_s,
+        human_foot_sliding_mm_per_frame: human_sliding,
     };
     Ok(RetargetOutput { motion, stats })
 }

@@ -85,3 +85,49 @@ fn a_mirrored_human_motion_gives_the_mirrored_robot_motion() {
     println!("mirror: worst joint {worst_q:.2e} rad, root {worst_p:.2e} m, root rotation {worst_r:.2e} rad");
     assert!(worst_q < 1e-3 && worst_p < 1e-3 && worst_r < 1e-3);
 }
+
+#[test]
+fn a_retargeted_walk_keeps_planted_feet_on_the_floor_within_the_limits() {
+    let path = bandai("dataset-1_walk_normal_001.bvh");
+    let out = retarget(&path);
+    let config = Config::default();
+    let v = Validator::open(&crate::common::paths(), &config).unwrap();
+    let m = v.run(&out.motion, &config.validate, 0).unwrap().metrics;
+    let s = &out.stats;
+    println!(
+        "walk: gap {:?} mm, penetration {:?} mm, sliding {:?} (human {:?}), limits {}, self {} frames, speed over cap {} frames",
+        m.stance_ground_gap_mm.median, m.penetration_mm.max, m.foot_sliding_mm_per_frame, s.human_foot_sliding_mm_per_frame, m.joint_limit_violations.count, m.self_collision_frames, m.joint_speed_over_cap_frames
+    );
+    assert_eq!(m.joint_limit_violations.count, 0);
+    assert!(m.stance_ground_gap_mm.median.unwrap().abs() <= 5.0);
+    assert!(m.penetration_mm.max <= 3.0);
+    assert!(m.foot_sliding_mm_per_frame.p95 <= 10.0);
+    assert!(m.foot_sliding_mm_per_frame.p95 <= s.human_foot_sliding_mm_per_frame.p95 + 2.0);
+    assert_eq!(m.self_collision_frames, 0, "{:?}", m.self_collision_pairs);
+    // both feet were planted in turn
+    assert!(s.contact_frames[0] > 40 && s.contact_frames[1] > 40, "{:?}", s.contact_frames);
+}
+
+#[test]
+fn retarget_writes_both_csv_layouts_and_refuses_bad_input_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_mimic");
+    let clip = crate::human_in::shared().join("mocap/cmu/02_01.amc");
+    for (format, header) in [("mimic", true), ("unitree", false)] {
+        let out = dir.path().join(format);
+        let o = std::process::Command::new(bin).args(["retarget"]).arg(&clip).arg("--out").arg(&out).args(["--format", format]).output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(out.join("g1_motion.csv")).unwrap();
+        assert_eq!(text.starts_with("frame,time_s"), header);
+        assert!(out.join("retarget.json").is_file());
+    }
+    // a truncated BVH: exit 2, the file named, nothing written
+    let bad = dir.path().join("cut.bvh");
+    let text = std::fs::read_to_string(bandai("dataset-1_walk_normal_001.bvh")).unwrap();
+    std::fs::write(&bad, &text[..text.len() * 2 / 3]).unwrap();
+    let out = dir.path().join("bad_out");
+    let o = std::process::Command::new(bin).arg("retarget").arg(&bad).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cut.bvh"));
+    assert!(!out.exists());
+}
