@@ -163,8 +163,23 @@ impl IkSolver {
         while iterations < self.max_iterations && !(pmax < self.tolerance_m && rmax < self.tolerance_rad) {
             iterations += 1;
             // active set: freeze joints at a limit whose step would leave the box
-            let jtj = jac.tr_mul(&jac);
-            let jte = jac.tr_mul(&err);
+            // JᵀJ and Jᵀe over each row's non-zero columns only (a task touches the root and its
+            // own chain: ≤ 16 of the 35 columns)
+            let mut jtj = DMatrix::<f64>::zeros(cols, cols);
+            let mut jte = DVector::<f64>::zeros(cols);
+            let mut nz: Vec<usize> = Vec::with_capacity(cols);
+            for r in 0..rows {
+                nz.clear();
+                nz.extend((0..cols).filter(|&c| jac[(r, c)] != 0.0));
+                let e = err[r];
+                for &a in &nz {
+                    let ja = jac[(r, a)];
+                    jte[a] += ja * e;
+                    for &b in &nz {
+                        jtj[(a, b)] += ja * jac[(r, b)];
+                    }
+                }
+            }
             let mut frozen = vec![false; n];
             let mut delta = DVector::<f64>::zeros(cols);
             for _pass in 0..4 {

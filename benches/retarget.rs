@@ -1,0 +1,55 @@
+//! Retargeting speed, one thread: frames per second of the per-frame loop (two IK stages plus
+//! avoidance) on real mocap, beside a baseline in the same run: one FK and the 14 task Jacobians
+//! per frame (a single linearisation, the least any Jacobian-based IK must do per frame).
+//! Run: `cargo bench --bench retarget` (needs ../shared/data).
+
+use std::time::Instant;
+
+use mimic::config::Config;
+use mimic::io::{MotionInput, read_input};
+use mimic::robot::{RobotConfig, RobotModel};
+use nalgebra::{Isometry3, Vector3};
+
+fn main() {
+    let paths = mimic::project::ProjectPaths::discover().expect("project root");
+    let shared = paths.shared_data().expect("shared data (set MIMIC_SHARED_DATA)");
+    let robot = RobotConfig::load_named(&paths.robots_dir(), "unitree_g1").unwrap();
+    let model = RobotModel::load(&robot).unwrap();
+    let config = Config::default();
+    for clip in ["mocap/cmu/02_05.amc", "mocap/bandai_namco/dataset-1_walk_normal_001.bvh", "mocap/bandai_namco/dataset-1_slash_normal_001.bvh"] {
+        let MotionInput::Mocap(human) = read_input(&[shared.join(clip)], &config.input).unwrap() else { panic!() };
+        let mut loops = Vec::new();
+        let mut last = None;
+        for _ in 0..3 {
+            let out = mimic::retarget::run(&human, &robot, &model, &config.retarget).unwrap();
+            loops.push(out.stats.per_frame_loop_s);
+            last = Some(out);
+        }
+        loops.sort_by(f64::total_cmp);
+        let out = last.unwrap();
+        let n = out.stats.frames;
+        // baseline: FK + 14 point Jacobians per frame at the retargeted poses
+        let links: Vec<usize> = robot.retarget.correspondences.iter().map(|c| model.link_id(&c.link).unwrap()).collect();
+        let mut poses = vec![Isometry3::identity(); model.links.len()];
+        let t = Instant::now();
+        let mut sink = 0.0;
+        for f in 0..n {
+            let root = out.motion.world_from_root(f);
+            model.forward_kinematics_into(&root, &out.motion.q[f], &mut poses).unwrap();
+            for l in &links {
+                sink += model.point_jacobian(&poses, &root, *l, &Vector3::zeros())[(0, 0)];
+            }
+        }
+        let base = t.elapsed().as_secs_f64();
+        std::hint::black_box(sink);
+        let loop_s = loops[1];
+        println!(
+            "{clip}: {n} frames, loop {:.0} frames/s (median of 3; {:.1} IK iterations/frame), setup {:.3} s once; baseline one linearisation/frame {:.0} frames/s; retargeting costs {:.0}× the baseline",
+            n as f64 / loop_s,
+            out.stats.mean_iterations,
+            out.stats.setup_s,
+            n as f64 / base,
+            loop_s / base
+        );
+    }
+}
