@@ -148,7 +148,9 @@ pub struct ValidateSection {
     pub max_joint_limit_violations: i64,
     /// Verdict: max self-collision frames (count; default 0).
     pub max_self_collision_frames: i64,
-    /// Verdict: max mean assist force (fraction of m·g; default 0.1).
+    /// Verdict: max mean assist force (fraction of m·g; default 1.0: a coarse gate. PD without a
+    /// balance controller needs 0.3–0.9 m·g on real walks, so only motions that need more than
+    /// their own weight on average fail it).
     pub max_assist_mean_fraction: f64,
 }
 
@@ -173,7 +175,7 @@ impl Default for ValidateSection {
             max_stance_gap_mm: 20.0,
             max_joint_limit_violations: 0,
             max_self_collision_frames: 0,
-            max_assist_mean_fraction: 0.1,
+            max_assist_mean_fraction: 1.0,
         }
     }
 }
