@@ -52,6 +52,14 @@ pub struct TrackingSuccess {
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct MinOnly {
+    pub min: f64,
+    /// The joint and frame where it occurs.
+    pub joint: String,
+    pub frame: usize,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct MaxOnly {
     pub max: f64,
 }
@@ -76,6 +84,8 @@ pub struct TrackMetrics {
     pub penetration_fraction: f64,
     pub stance_ground_gap_mm: Median,
     pub joint_limit_violations: LimitViolations,
+    /// Smallest distance of any joint to its nearest limit over the clip (rad; negative = beyond it).
+    pub joint_limit_margin_rad: MinOnly,
     pub joint_velocity_violations: Count,
     pub joint_speed_over_cap_frames: usize,
     pub max_joint_speed_rad_s: f64,

@@ -254,6 +254,7 @@ impl Validator {
             limits: format!("{:?} ({})", self.robot.limits.source, self.robot.model.urdf).to_lowercase(),
             by_joint: BTreeMap::new(),
         };
+        let mut margin = MinOnly { min: f64::INFINITY, joint: String::new(), frame: 0 };
         let mut vel_count = 0;
         let mut over_cap = 0;
         let mut max_speed = 0.0f64;
@@ -262,6 +263,10 @@ impl Validator {
             for (j, joint) in self.model.joints.iter().enumerate() {
                 let q = motion.q[f][j];
                 let excess = (joint.limits.lower_rad - q).max(q - joint.limits.upper_rad).max(0.0);
+                let m = (q - joint.limits.lower_rad).min(joint.limits.upper_rad - q);
+                if m < margin.min {
+                    margin = MinOnly { min: m, joint: joint.name.clone(), frame: f };
+                }
                 if excess > 1e-6 {
                     lim.count += 1;
                     *lim.by_joint.entry(joint.name.clone()).or_default() += 1;
@@ -356,6 +361,7 @@ impl Validator {
             penetration_fraction: pen.iter().filter(|p| **p > cfg.penetration_threshold_mm).count() as f64 / n as f64,
             stance_ground_gap_mm: Median { median: gap_median, samples: gap_samples },
             joint_limit_violations: lim,
+            joint_limit_margin_rad: margin,
             joint_velocity_violations: Count { count: vel_count },
             joint_speed_over_cap_frames: over_cap,
             max_joint_speed_rad_s: max_speed,

@@ -93,6 +93,18 @@ fn joint_driven_past_its_limit_is_counted_with_the_excess() {
     assert!((x.joint_limit_violations.max_rad - 0.1).abs() < 1e-9, "{}", x.joint_limit_violations.max_rad);
     assert_eq!(x.joint_limit_violations.by_joint["left_elbow_joint"], 10);
     assert!(x.joint_limit_violations.limits.starts_with("urdf"));
+    assert!((x.joint_limit_margin_rad.min + 0.1).abs() < 1e-9 && x.joint_limit_margin_rad.joint == "left_elbow_joint");
+}
+
+#[test]
+fn validation_is_deterministic() {
+    let mut m = standing(45);
+    for f in 0..m.n_frames() {
+        m.root_in_world[f].y += 0.01 * (f as f64 * 0.3).sin();
+    }
+    let a = run(&m).metrics;
+    let b = run(&m).metrics;
+    assert_eq!(a, b);
 }
 
 #[test]
