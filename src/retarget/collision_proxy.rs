@@ -62,8 +62,14 @@ impl LinkCapsule {
     /// Bounding capsules of a link's collision mesh: the vertices split into `slices` equal
     /// groups along the mesh's principal axis, one capsule per group (a boxy torso becomes a
     /// stack of slim capsules instead of one fat one). Empty when the link has no mesh.
-    pub fn fit(model: &RobotModel, robot: &RobotConfig, name: &str, slices: usize) -> Result<Vec<Self>, RetargetError> {
-        let verts = collision_mesh_vertices(robot, name)?;
+    /// With `symmetric`, the mesh's mirror image (y → −y) is added first: a centre link (torso,
+    /// pelvis) then gets a mirror-symmetric bound, as the retarget's mirror symmetry needs.
+    pub fn fit(model: &RobotModel, robot: &RobotConfig, name: &str, slices: usize, symmetric: bool) -> Result<Vec<Self>, RetargetError> {
+        let mut verts = collision_mesh_vertices(robot, name)?;
+        if symmetric {
+            let mirrored: Vec<Vector3<f64>> = verts.iter().map(|v| Vector3::new(v.x, -v.y, v.z)).collect();
+            verts.extend(mirrored);
+        }
         let slices = slices.max(1);
         if verts.len() < 4 * slices {
             return Ok(Vec::new());

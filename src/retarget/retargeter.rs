@@ -237,7 +237,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             // retarget exactly mirror-symmetric, which separately fitted meshes would not
             let mirrored_from = name.strip_prefix("right_").map(|r| format!("left_{r}")).filter(|l| model.link_id(l).is_ok());
             let fitted = match &mirrored_from {
-                Some(left) => super::LinkCapsule::fit(model, robot, left, cfg.capsules_per_link)?
+                Some(left) => super::LinkCapsule::fit(model, robot, left, cfg.capsules_per_link, false)?
                     .into_iter()
                     .map(|c| super::LinkCapsule {
                         link: model.link_id(name).expect("checked"),
@@ -247,7 +247,10 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                         radius_m: c.radius_m,
                     })
                     .collect(),
-                None => super::LinkCapsule::fit(model, robot, name, cfg.capsules_per_link)?,
+                None => {
+                    let centre = !name.starts_with("left_") && !name.starts_with("right_");
+                    super::LinkCapsule::fit(model, robot, name, cfg.capsules_per_link, centre)?
+                }
             };
             capsule_of.insert(name.clone(), fitted);
         }
