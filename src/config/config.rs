@@ -57,7 +57,8 @@ pub struct RetargetSection {
     pub stage1_weight_in_stage2: f64,
     /// Stage-1 drift that stage 2 may cause before the frame is reported (m; default 0.002).
     pub stage1_tolerance_m: f64,
-    /// IK iterations per stage and frame, warm-started from the previous frame (default 20).
+    /// IK iterations per stage and frame, warm-started from the previous frame (default 10: more
+    /// change the figures of the shared clips little and cost speed).
     pub iterations: usize,
     /// Lowest sole height of a foot the human holds off the floor (m; default 0.01: twice the
     /// validator's 5 mm contact tolerance, so a swing foot never grazes the floor).
@@ -92,7 +93,7 @@ impl Default for RetargetSection {
             torso_rotation_weight: 1.0,
             stage1_weight_in_stage2: 10.0,
             stage1_tolerance_m: 0.002,
-            iterations: 20,
+            iterations: 10,
             swing_clearance_m: 0.01,
             collision_margin_m: 0.01,
             collision_weight: 1000.0,

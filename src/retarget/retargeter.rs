@@ -281,6 +281,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let q_stand = robot.standing_q()?;
     let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
     let mut state: Option<IkState> = None;
+    let mut previous: Option<Vec<f64>> = None;
     let mut drift_max = 0.0f64;
     let mut drift_frames = 0;
     let mut iterations = 0usize;
@@ -332,9 +333,19 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             if stage == 1 { stage1.push(task) } else { stage2.push(task) }
         }
         let mut st = state.take().unwrap_or_else(|| IkState { world_from_root: Isometry3::from_parts(Translation3::from(root_pos), root_rot), q: q_stand.clone() });
+        let posture_base = st.clone();
+        // warm start one frame ahead: previous joints plus the previous frame's change (constant
+        // velocity), the root at its new target; the posture stays the previous frame
+        if let Some(prev) = &previous {
+            let lo_hi = model.joints.iter().map(|j| (j.limits.lower_rad, j.limits.upper_rad));
+            for ((q, p), (lo, hi)) in st.q.iter_mut().zip(prev).zip(lo_hi) {
+                *q = (2.0 * *q - p).clamp(lo, hi);
+            }
+        }
+        st.world_from_root = Isometry3::from_parts(Translation3::from(root_pos), root_rot);
         // posture: the previous frame, pulled a little toward the standing pose (smooth, and the
         // redundant joints such as the wrists stay near neutral)
-        let posture: Vec<f64> = st.q.iter().zip(&q_stand).map(|(q, q0)| q + cfg.posture_to_standing * (q0 - q)).collect();
+        let posture: Vec<f64> = posture_base.q.iter().zip(&q_stand).map(|(q, q0)| q + cfg.posture_to_standing * (q0 - q)).collect();
         let o1 = solver.solve(model, &mut st, &stage1, &posture);
         let err1 = task_errors(model, &st, &stage1, &mut poses);
         let mut both: Vec<IkTask> = stage1
@@ -407,6 +418,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         motion.root_in_world.push(out.world_from_root.translation.vector);
         motion.world_from_root_rotation.push(out.world_from_root.rotation);
         motion.q.push(out.q.clone());
+        previous = Some(posture_base.q.clone());
         state = Some(st);
     }
     let loop_s = t_loop.elapsed().as_secs_f64();
