@@ -57,8 +57,8 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
     std::fs::write(&tmp, serde_json::to_string_pretty(&out.stats)? + "\n").and_then(|_| std::fs::rename(&tmp, &stats_path))?;
     let s = &out.stats;
     println!(
-        "retargeted {} frames at {} fps in {:.2} s ({:.0} frames/s): scale {:.3} (arms {:.3}), contacts L {} R {} frames, stage-1 drift max {:.2} mm, {} frames over velocity limits",
-        s.frames, out.motion.fps, s.solve_s, s.frames as f64 / s.solve_s, s.scale, s.arm_scale, s.contact_frames[0], s.contact_frames[1], 1000.0 * s.stage1_drift_max_m, s.velocity_limit_frames.len()
+        "retargeted {} frames at {} fps in {:.2} s ({:.0} frames/s): scale {:.3} (arms {:.3}), contacts L {} R {} frames, stage-1 drift max {:.2} mm, {} frames over velocity limits, {} over the speed cap ({} not demanded by the human)",
+        s.frames, out.motion.fps, s.solve_s, s.frames as f64 / s.solve_s, s.scale, s.arm_scale, s.contact_frames[0], s.contact_frames[1], 1000.0 * s.stage1_drift_max_m, s.velocity_limit_frames.len(), s.speed_cap_frames.len(), s.speed_cap_frames_not_demanded.len()
     );
     println!("wrote {} ({})", csv.display(), args.format);
     Ok(Outcome::Pass)

@@ -55,6 +55,8 @@ pub struct RetargetSection {
     pub torso_rotation_weight: f64,
     /// Stage-1 tasks are multiplied by this in stage 2, so stage 2 cannot undo them (default 10).
     pub stage1_weight_in_stage2: f64,
+    /// Joint speed cap reported per frame, with whether the human demands it (rad/s; default 3π).
+    pub joint_speed_cap_rad_s: f64,
     /// Stage-1 drift that stage 2 may cause before the frame is reported (m; default 0.002).
     pub stage1_tolerance_m: f64,
     /// IK iterations per stage and frame, warm-started from the previous frame (default 10: more
@@ -93,6 +95,7 @@ impl Default for RetargetSection {
             torso_rotation_weight: 1.0,
             stage1_weight_in_stage2: 10.0,
             stage1_tolerance_m: 0.002,
+            joint_speed_cap_rad_s: 3.0 * std::f64::consts::PI,
             iterations: 10,
             swing_clearance_m: 0.01,
             collision_margin_m: 0.01,

@@ -33,6 +33,12 @@ pub struct RetargetStats {
     pub stage1_drift_frames: usize,
     /// Frames where some joint moves faster than its URDF velocity limit.
     pub velocity_limit_frames: Vec<usize>,
+    /// Frames where some joint moves faster than `retarget.joint_speed_cap_rad_s`, and those of
+    /// them where no human limb segment turns that fast within ±1 frame (not demanded by the human).
+    pub speed_cap_frames: Vec<usize>,
+    pub speed_cap_frames_not_demanded: Vec<usize>,
+    /// Frames where a human limb segment itself turns faster than the cap.
+    pub human_fast_frames: usize,
     /// Mean IK iterations per frame (both stages).
     pub mean_iterations: f64,
     /// Frames where collision avoidance or the floor constraint had to act.
@@ -422,6 +428,37 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         state = Some(st);
     }
     let loop_s = t_loop.elapsed().as_secs_f64();
+    // ---- joint speed against the cap, and whether the human itself demands it: the angular
+    // speed of the human's limb segments (thighs, shanks, feet, upper arms, forearms) is the
+    // rate its own joints turn at; a robot frame over the cap is "demanded" when a human
+    // segment turns faster than the cap within ±1 frame
+    let segments = [
+        (LeftHip, LeftKnee), (RightHip, RightKnee), (LeftKnee, LeftAnkle), (RightKnee, RightAnkle),
+        (LeftAnkle, LeftToe), (RightAnkle, RightToe), (LeftShoulder, LeftElbow), (RightShoulder, RightElbow),
+        (LeftElbow, LeftWrist), (RightElbow, RightWrist),
+    ];
+    let mut human_fast = vec![false; n];
+    for f in 1..n {
+        for (a, b) in segments {
+            let d0 = require(human, f - 1, b)? - require(human, f - 1, a)?;
+            let d1 = require(human, f, b)? - require(human, f, a)?;
+            if d0.norm() > 1e-9 && d1.norm() > 1e-9 && d0.angle(&d1) * human.fps > cfg.joint_speed_cap_rad_s {
+                human_fast[f] = true;
+            }
+        }
+    }
+    let mut over_cap_frames = Vec::new();
+    let mut over_cap_not_demanded = Vec::new();
+    for f in 1..n {
+        let fastest = (0..model.dof()).map(|j| (motion.q[f][j] - motion.q[f - 1][j]).abs() * human.fps).fold(0.0, f64::max);
+        if fastest > cfg.joint_speed_cap_rad_s {
+            over_cap_frames.push(f);
+            let demanded = (f.saturating_sub(1)..=(f + 1).min(n - 1)).any(|k| human_fast[k]);
+            if !demanded {
+                over_cap_not_demanded.push(f);
+            }
+        }
+    }
     // ---- joint velocity report
     let mut velocity_limit_frames = Vec::new();
     for f in 1..n {
@@ -452,6 +489,9 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         stage1_drift_max_m: drift_max,
         stage1_drift_frames: drift_frames,
         velocity_limit_frames,
+        speed_cap_frames: over_cap_frames,
+        speed_cap_frames_not_demanded: over_cap_not_demanded,
+        human_fast_frames: human_fast.iter().filter(|x| **x).count(),
         mean_iterations: iterations as f64 / n as f64,
         avoidance_frames: avoided_frames,
         max_floor_lift_m: max_lift,
