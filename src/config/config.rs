@@ -42,7 +42,8 @@ pub struct RetargetSection {
     pub min_contact_frames: usize,
     /// Frames over which a planted foot's target blends into the human's swing (default 4).
     pub plant_blend_frames: usize,
-    /// Task weights (position 1/m², orientation 1/rad²): feet (default 100, 10) …
+    /// Task weights (position 1/m², orientation 1/rad²): feet (default 1000, 10: a planted foot
+    /// must win every conflict, or it drags) …
     pub foot_weight: f64,
     pub foot_rotation_weight: f64,
     /// … pelvis (default 10, 1) …
@@ -86,7 +87,7 @@ impl Default for RetargetSection {
             contact_speed_m_per_s: 0.4,
             min_contact_frames: 3,
             plant_blend_frames: 4,
-            foot_weight: 100.0,
+            foot_weight: 1000.0,
             foot_rotation_weight: 10.0,
             root_weight: 10.0,
             root_rotation_weight: 1.0,
