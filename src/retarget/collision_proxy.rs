@@ -5,7 +5,7 @@
 use nalgebra::{Isometry3, Point3, SymmetricEigen, Vector3};
 
 use super::RetargetError;
-use crate::robot::{LinkId, RobotConfig, RobotModel, collision_mesh_vertices};
+use crate::robot::{CollisionMeshes, LinkId, RobotModel};
 
 /// A capsule fixed on a link: segment a–b (link frame) and radius.
 #[derive(Debug, Clone)]
@@ -64,8 +64,8 @@ impl LinkCapsule {
     /// stack of slim capsules instead of one fat one). Empty when the link has no mesh.
     /// With `symmetric`, the mesh's mirror image (y → −y) is added first: a centre link (torso,
     /// pelvis) then gets a mirror-symmetric bound, as the retarget's mirror symmetry needs.
-    pub fn fit(model: &RobotModel, robot: &RobotConfig, name: &str, slices: usize, symmetric: bool) -> Result<Vec<Self>, RetargetError> {
-        let mut verts = collision_mesh_vertices(robot, name)?;
+    pub fn fit(model: &RobotModel, meshes: &CollisionMeshes, name: &str, slices: usize, symmetric: bool) -> Result<Vec<Self>, RetargetError> {
+        let mut verts = meshes.vertices(name)?;
         if symmetric {
             let mirrored: Vec<Vector3<f64>> = verts.iter().map(|v| Vector3::new(v.x, -v.y, v.z)).collect();
             verts.extend(mirrored);

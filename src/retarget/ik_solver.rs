@@ -94,34 +94,28 @@ fn evaluate(
         if t.position_weight > 0.0 {
             pmax = pmax.max(ep.norm());
         }
-        let wp = t.position_weight.sqrt();
-        for k in 0..3 {
-            err[r + k] = wp * ep[k];
-        }
-        if let (Some(j), Some(j6)) = (jac.as_deref_mut(), &j6) {
+        // three weighted rows: error e, Jacobian rows j6[j6_row..j6_row+3]
+        let mut rows3 = |r: usize, w: f64, e: &Vector3<f64>, j6_row: usize| {
+            let w = w.sqrt();
             for k in 0..3 {
-                for c in 0..cols {
-                    j[(r + k, c)] = wp * j6[(k, c)];
+                err[r + k] = w * e[k];
+            }
+            if let (Some(j), Some(j6)) = (jac.as_deref_mut(), &j6) {
+                for k in 0..3 {
+                    for c in 0..cols {
+                        j[(r + k, c)] = w * j6[(j6_row + k, c)];
+                    }
                 }
             }
-        }
+        };
+        rows3(r, t.position_weight, &ep, 0);
         r += 3;
         if let Some(target) = &t.target_rotation {
             let er = rotation_error(target, &poses[t.link].rotation);
             if t.rotation_weight > 0.0 {
                 rmax = rmax.max(er.norm());
             }
-            let wr = t.rotation_weight.sqrt();
-            for k in 0..3 {
-                err[r + k] = wr * er[k];
-            }
-            if let (Some(j), Some(j6)) = (jac.as_deref_mut(), &j6) {
-                for k in 0..3 {
-                    for c in 0..cols {
-                        j[(r + k, c)] = wr * j6[(3 + k, c)];
-                    }
-                }
-            }
+            rows3(r, t.rotation_weight, &er, 3);
             r += 3;
         }
     }

@@ -17,7 +17,7 @@ use super::human_targets::{HumanTargets, require};
 use super::{IkSolver, IkState, IkTask, RetargetError};
 use crate::body::{BodyJoint, HumanMotion, median};
 use crate::config::RetargetSection;
-use crate::robot::{CorrespondenceKind, RobotConfig, RobotModel, RobotMotion};
+use crate::robot::{CollisionMeshes, CorrespondenceKind, RobotConfig, RobotModel, RobotMotion};
 
 /// What retargeting measured about its own solve.
 #[derive(Debug, Clone, Serialize)]
@@ -75,7 +75,7 @@ struct RobotDims {
     half_shoulder_m: f64,
 }
 
-fn robot_dims(model: &RobotModel, robot: &RobotConfig) -> Result<RobotDims, RetargetError> {
+fn robot_dims(model: &RobotModel, robot: &RobotConfig, meshes: &CollisionMeshes) -> Result<RobotDims, RetargetError> {
     let poses = model.forward_kinematics(&Isometry3::identity(), &vec![0.0; model.dof()])?;
     let at = |name: &str| -> Result<Vector3<f64>, RetargetError> { Ok(poses[model.link_id(name)?].translation.vector) };
     let foot = robot.feet.first().ok_or(RetargetError::Input { reason: "robot.toml has no feet".into() })?;
@@ -83,7 +83,7 @@ fn robot_dims(model: &RobotModel, robot: &RobotConfig) -> Result<RobotDims, Reta
     // sole centre is the spheres' mean at the lowest height of either
     let n = foot.sole_spheres.len() as f64;
     let mut centre = foot.sole_spheres.iter().fold(Vector3::zeros(), |a, s| a + Vector3::from(s.center_in_foot)) / n;
-    let mesh = crate::robot::collision_mesh_vertices(robot, &foot.body)?;
+    let mesh = meshes.vertices(&foot.body)?;
     let mut sole: Vec<Vector3<f64>> = foot.sole_spheres.iter().map(|s| Vector3::new(s.center_in_foot[0], s.center_in_foot[1], s.center_in_foot[2] - s.radius_m)).collect();
     let mesh_low = mesh.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
     sole.extend(mesh.iter().filter(|v| v.z < mesh_low + 0.005).copied());
@@ -128,7 +128,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let t0 = Instant::now();
     human.check_finite().map_err(|e| RetargetError::Input { reason: e.to_string() })?;
     let targets = HumanTargets::build(human, cfg)?;
-    let dims = robot_dims(model, robot)?;
+    let meshes = CollisionMeshes::load(robot)?;
+    let dims = robot_dims(model, robot, &meshes)?;
     let n = human.n_frames;
     let floor = targets.floor_z;
 
@@ -243,7 +244,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             // retarget exactly mirror-symmetric, which separately fitted meshes would not
             let mirrored_from = name.strip_prefix("right_").map(|r| format!("left_{r}")).filter(|l| model.link_id(l).is_ok());
             let fitted = match &mirrored_from {
-                Some(left) => super::LinkCapsule::fit(model, robot, left, cfg.capsules_per_link, false)?
+                Some(left) => super::LinkCapsule::fit(model, &meshes, left, cfg.capsules_per_link, false)?
                     .into_iter()
                     .map(|c| super::LinkCapsule {
                         link: model.link_id(name).expect("checked"),
@@ -255,7 +256,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                     .collect(),
                 None => {
                     let centre = !name.starts_with("left_") && !name.starts_with("right_");
-                    super::LinkCapsule::fit(model, robot, name, cfg.capsules_per_link, centre)?
+                    super::LinkCapsule::fit(model, &meshes, name, cfg.capsules_per_link, centre)?
                 }
             };
             capsule_of.insert(name.clone(), fitted);
@@ -281,6 +282,12 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         }
     }
     let floor_caps: Vec<super::LinkCapsule> = robot.retarget.floor_links.iter().filter_map(|n| capsule_of.get(n)).flatten().cloned().collect();
+    // each foot's link and the y sign of its sole points (the right sole mirrors the left)
+    let foot_links: Vec<(usize, f64)> = robot
+        .feet
+        .iter()
+        .map(|foot| Ok((model.link_id(&foot.body)?, if foot.side == robot.feet[0].side { 1.0 } else { -1.0 })))
+        .collect::<Result<_, RetargetError>>()?;
     let setup_s = t0.elapsed().as_secs_f64();
     let t_loop = Instant::now();
     let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, ..IkSolver::default() };
@@ -408,9 +415,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // keep every sole point at or above the floor
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut lowest = f64::INFINITY;
-        for foot in &robot.feet {
-            let fl = model.link_id(&foot.body)?;
-            let mirror = if foot.side == robot.feet[0].side { 1.0 } else { -1.0 };
+        for &(fl, mirror) in &foot_links {
             for p in &dims.sole_points {
                 let v = dims.sole_centre + p;
                 lowest = lowest.min((poses[fl] * Point3::new(v.x, mirror * v.y, v.z)).z);
@@ -447,23 +452,22 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             }
         }
     }
+    // one pass over the joint speeds: URDF velocity limits and the cap
     let mut over_cap_frames = Vec::new();
     let mut over_cap_not_demanded = Vec::new();
+    let mut velocity_limit_frames = Vec::new();
     for f in 1..n {
-        let fastest = (0..model.dof()).map(|j| (motion.q[f][j] - motion.q[f - 1][j]).abs() * human.fps).fold(0.0, f64::max);
+        let speeds = model.joints.iter().enumerate().map(|(j, joint)| ((motion.q[f][j] - motion.q[f - 1][j]).abs() * human.fps, joint.limits.velocity_rad_per_s));
+        let (fastest, over_limit) = speeds.fold((0.0f64, false), |(m, o), (v, lim)| (m.max(v), o || v > lim));
+        if over_limit {
+            velocity_limit_frames.push(f);
+        }
         if fastest > cfg.joint_speed_cap_rad_s {
             over_cap_frames.push(f);
             let demanded = (f.saturating_sub(1)..=(f + 1).min(n - 1)).any(|k| human_fast[k]);
             if !demanded {
                 over_cap_not_demanded.push(f);
             }
-        }
-    }
-    // ---- joint velocity report
-    let mut velocity_limit_frames = Vec::new();
-    for f in 1..n {
-        if model.joints.iter().enumerate().any(|(j, joint)| (motion.q[f][j] - motion.q[f - 1][j]).abs() * human.fps > joint.limits.velocity_rad_per_s) {
-            velocity_limit_frames.push(f);
         }
     }
     // the human's own sliding, same contact frames as planted, at the robot's scale
