@@ -60,6 +60,10 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
         "retargeted {} frames at {} fps in {:.2} s ({:.0} frames/s): scale {:.3} (arms {:.3}), contacts L {} R {} frames, stage-1 drift max {:.2} mm, {} frames over velocity limits, {} over the speed cap ({} not demanded by the human)",
         s.frames, out.motion.fps, s.solve_s, s.frames as f64 / s.solve_s, s.scale, s.arm_scale, s.contact_frames[0], s.contact_frames[1], 1000.0 * s.stage1_drift_max_m, s.velocity_limit_frames.len(), s.speed_cap_frames.len(), s.speed_cap_frames_not_demanded.len()
     );
+    match &s.deepest_proxy_collision {
+        Some(c) => println!("self-collision proxies overlap in {} frames (deepest {:.1} mm, {} / {})", s.proxy_collision_frames.len(), -1000.0 * c.gap_m, c.link_a, c.link_b),
+        None => println!("no self-collision proxy overlap ({} link pairs kept {:.0} mm apart)", s.collision_pairs_checked, 1000.0 * config.retarget.collision_margin_m),
+    }
     println!("wrote {} ({})", csv.display(), args.format);
     Ok(Outcome::Pass)
 }

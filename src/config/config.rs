@@ -66,11 +66,23 @@ pub struct RetargetSection {
     /// Lowest sole height of a foot the human holds off the floor (m; default 0.01: twice the
     /// validator's 5 mm contact tolerance, so a swing foot never grazes the floor).
     pub swing_clearance_m: f64,
-    /// Gap kept between the capsules of robot.toml's collision groups, and between floor links
-    /// and the floor (m; default 0.01: twice the validator's 5 mm self-collision margin).
+    /// Gap the IK keeps (a hard constraint) between the convex hulls of every checked link pair,
+    /// and between floor links and the floor (m; default 0.002: the hulls are the ones MuJoCo
+    /// collides, so a small margin only absorbs the linearisation; 1 cm made the hip-roll /
+    /// pelvis pair bind in stance and cost the feet their targets).
     pub collision_margin_m: f64,
-    /// Weight of the avoidance tasks (1/m²; default 1000: above every tracking task).
-    pub collision_weight: f64,
+    /// Pairs closer than margin + band enter each IK step as linearised constraints (m; default
+    /// 0.02: more than the largest point motion one step makes near a contact).
+    pub collision_band_m: f64,
+    /// Link pairs moved relative to each other by ≤ 3 joints whose deepest hull overlap over
+    /// those joints' whole range is shallower than this are not constrained (m; default 0.005:
+    /// such overlaps of neighbouring links are mesh artefacts, and the validator does not count
+    /// contacts shallower than its 5 mm `self_collision_margin_m`).
+    pub tolerated_overlap_m: f64,
+    /// Keep link pairs apart (default true); false leaves only the floor constraints (faster,
+    /// and exactly mirror-symmetric: with contacts, GJK's witness points on touching faces are
+    /// not unique and the two sides may settle on different ones).
+    pub avoid_self_collision: bool,
     /// Capsules fitted per collision link, stacked along its mesh's principal axis (default 3).
     pub capsules_per_link: usize,
     /// Weight of the posture term (1/rad²; default 0.2): smooths frame to frame and settles
@@ -99,8 +111,10 @@ impl Default for RetargetSection {
             joint_speed_cap_rad_s: 3.0 * std::f64::consts::PI,
             iterations: 10,
             swing_clearance_m: 0.01,
-            collision_margin_m: 0.01,
-            collision_weight: 1000.0,
+            collision_margin_m: 0.002,
+            collision_band_m: 0.02,
+            tolerated_overlap_m: 0.005,
+            avoid_self_collision: true,
             capsules_per_link: 3,
             posture_weight: 0.2,
             posture_to_standing: 0.1,

@@ -8,8 +8,14 @@
 //! step points outward are frozen and the step re-solved (an active set), then the step is
 //! clamped into the box, so limits are never violated. The root is updated on SE(3): translation
 //! += Δ_lin, rotation = exp(Δ_ang)·R.
+//!
+//! Optional inequality constraints (self-collision, floor), linearised at each iterate as
+//! a_i·Δ ≥ b_i, make each step the QP  min ½ΔᵀHΔ − gᵀΔ  s.t. a_i·Δ ≥ b_i  (H, g the system
+//! above), solved by a primal active set on the multipliers: Δ = Δ₀ + Σ λ_i H⁻¹a_i with
+//! (A H⁻¹ Aᵀ) λ = b − AΔ₀ over the active rows, dropping negative λ and adding violated rows.
+//! Steps are then accepted on the merit cost + ρ·Σ max(0, violation_i) (an exact l1 penalty).
 
-use nalgebra::{DMatrix, DVector, Isometry3, UnitQuaternion, Vector3};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Isometry3, UnitQuaternion, Vector3};
 
 use crate::robot::{LinkId, RobotModel};
 
@@ -32,12 +38,28 @@ pub struct IkState {
     pub q: Vec<f64>,
 }
 
+/// A linearised inequality on the solver's step Δ (root linear, root angular, joints): a·Δ ≥ b.
+#[derive(Debug, Clone)]
+pub struct StepConstraint {
+    pub a: DVector<f64>,
+    pub b: f64,
+}
+
+/// Inequality constraints the solver keeps: linearised at each iterate (from the link poses of
+/// that iterate), and their total violation (m) for the line search's merit.
+pub trait StepConstraints {
+    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>);
+    fn violation(&self, poses: &[Isometry3<f64>]) -> f64;
+}
+
 /// How a solve ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IkOutcome {
     pub iterations: usize,
     pub max_position_error_m: f64,
     pub max_rotation_error_rad: f64,
+    /// Total constraint violation at the end (m; 0 without constraints).
+    pub violation_m: f64,
 }
 
 /// Solver settings (documented defaults in `Default`).
@@ -60,11 +82,14 @@ pub struct IkSolver {
     /// … or when a step lowers the cost by less than this share (default 1e-10): near a
     /// singularity (a straight limb) Gauss–Newton only halves its distance per step.
     pub min_relative_gain: f64,
+    /// ρ of the merit's l1 constraint penalty (1/m; default 1e5: well above any multiplier the
+    /// task weights produce, so a step that trades violation for task error is never accepted).
+    pub constraint_penalty: f64,
 }
 
 impl Default for IkSolver {
     fn default() -> Self {
-        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4, min_step: 1e-6, min_relative_gain: 1e-10 }
+        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4, min_step: 1e-6, min_relative_gain: 1e-10, constraint_penalty: 1e5 }
     }
 }
 
@@ -133,12 +158,77 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
     s
 }
 
+/// The active-set QP step (module doc): `delta0` = H⁻¹g, constraints with frozen joint columns
+/// zeroed; rows that no free joint can move are dropped.
+fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, cons: &[StepConstraint], frozen: &[bool]) -> DVector<f64> {
+    let mut a: Vec<DVector<f64>> = Vec::with_capacity(cons.len());
+    let mut b: Vec<f64> = Vec::with_capacity(cons.len());
+    for c in cons {
+        let mut ai = c.a.clone();
+        for (k, f) in frozen.iter().enumerate() {
+            if *f {
+                ai[6 + k] = 0.0;
+            }
+        }
+        if ai.norm_squared() > 1e-12 {
+            a.push(ai);
+            b.push(c.b);
+        }
+    }
+    let m = a.len();
+    let y: Vec<DVector<f64>> = a.iter().map(|ai| ch.solve(ai)).collect();
+    let slack0: Vec<f64> = (0..m).map(|i| a[i].dot(delta0) - b[i]).collect();
+    let mut active: Vec<usize> = (0..m).filter(|&i| slack0[i] < 0.0).collect();
+    let mut delta = delta0.clone();
+    for _ in 0..3 * m + 3 {
+        delta.copy_from(delta0);
+        if !active.is_empty() {
+            let k = active.len();
+            let mut s = DMatrix::<f64>::zeros(k, k);
+            let mut r = DVector::<f64>::zeros(k);
+            for (u, &i) in active.iter().enumerate() {
+                r[u] = -slack0[i];
+                for (v, &j) in active.iter().enumerate() {
+                    s[(u, v)] = a[i].dot(&y[j]);
+                }
+                s[(u, u)] *= 1.0 + 1e-9;
+                s[(u, u)] += 1e-12;
+            }
+            let Some(lambda) = s.clone().cholesky().map(|c| c.solve(&r)).or_else(|| s.lu().solve(&r)) else { break };
+            let most_negative = lambda.iter().enumerate().filter(|(_, l)| **l < 0.0).min_by(|x, y| x.1.total_cmp(y.1)).map(|(u, _)| u);
+            if let Some(u) = most_negative {
+                active.remove(u);
+                continue;
+            }
+            for (u, &i) in active.iter().enumerate() {
+                delta.axpy(lambda[u], &y[i], 1.0);
+            }
+        }
+        let worst = (0..m)
+            .filter(|i| !active.contains(i))
+            .map(|i| (i, a[i].dot(&delta) - b[i]))
+            .filter(|(_, sl)| *sl < -1e-9)
+            .min_by(|x, y| x.1.total_cmp(&y.1));
+        match worst {
+            Some((i, _)) => active.push(i),
+            None => break,
+        }
+    }
+    delta
+}
+
 impl IkSolver {
     /// Iterates from `state` (a warm start) until the tolerances hold, the step vanishes or the
     /// iterations run out; `state` is left at the best iterate, always inside the joint limits.
     /// Each step is accepted only if it lowers the cost |W^½ e|² + w_p|q − q_posture|²
     /// (halved up to 5 times otherwise), so the iteration cannot oscillate.
     pub fn solve(&self, model: &RobotModel, state: &mut IkState, tasks: &[IkTask], posture: &[f64]) -> IkOutcome {
+        self.solve_constrained(model, state, tasks, posture, None)
+    }
+
+    /// [`solve`](Self::solve) with inequality constraints (module doc); the cost then includes
+    /// ρ·violation, and the solve only counts as converged once nothing is violated.
+    pub fn solve_constrained(&self, model: &RobotModel, state: &mut IkState, tasks: &[IkTask], posture: &[f64], constraints: Option<&dyn StepConstraints>) -> IkOutcome {
         let n = model.dof();
         let cols = 6 + n;
         let rows: usize = tasks.iter().map(|t| 3 + if t.target_rotation.is_some() { 3 } else { 0 }).sum();
@@ -151,11 +241,18 @@ impl IkSolver {
         let mut err = DVector::<f64>::zeros(rows);
         let mut trial_err = DVector::<f64>::zeros(rows);
         let posture_cost = |s: &IkState| -> f64 { self.posture_weight * s.q.iter().zip(posture).map(|(q, p)| (q - p) * (q - p)).sum::<f64>() };
+        let violation = |poses: &[Isometry3<f64>]| constraints.map_or(0.0, |c| c.violation(poses));
         let (mut pmax, mut rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
-        let mut cost = err.norm_squared() + posture_cost(state);
+        let mut violated = violation(&poses);
+        let mut cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
         let mut iterations = 0;
-        while iterations < self.max_iterations && !(pmax < self.tolerance_m && rmax < self.tolerance_rad) {
+        let mut cons = Vec::new();
+        while iterations < self.max_iterations && !(pmax < self.tolerance_m && rmax < self.tolerance_rad && violated == 0.0) {
             iterations += 1;
+            cons.clear();
+            if let Some(c) = constraints {
+                c.linearise(model, state, &poses, &mut cons);
+            }
             // active set: freeze joints at a limit whose step would leave the box
             // JᵀJ and Jᵀe over each row's non-zero columns only (a task touches the root and its
             // own chain: ≤ 16 of the 35 columns)
@@ -194,10 +291,11 @@ impl IkSolver {
                         g[6 + k] = 0.0;
                     }
                 }
-                delta = match h.cholesky() {
-                    Some(ch) => ch.solve(&g),
-                    None => break,
-                };
+                let Some(ch) = h.cholesky() else { break };
+                delta = ch.solve(&g);
+                if !cons.is_empty() {
+                    delta = constrained_step(&ch, &delta, &cons, &frozen);
+                }
                 let mut changed = false;
                 for k in 0..n {
                     let d = delta[6 + k];
@@ -216,23 +314,25 @@ impl IkSolver {
             for _ in 0..6 {
                 let trial = stepped(state, &delta, alpha, &lo, &hi);
                 evaluate(model, &trial, tasks, &mut poses, &mut trial_err, None);
-                let c = trial_err.norm_squared() + posture_cost(&trial);
+                let v = violation(&poses);
+                let c = trial_err.norm_squared() + posture_cost(&trial) + self.constraint_penalty * v;
                 if c < cost {
-                    accepted = Some((trial, c));
+                    accepted = Some((trial, c, v));
                     break;
                 }
                 alpha *= 0.5;
             }
-            let Some((next, c)) = accepted else { break };
+            let Some((next, c, v)) = accepted else { break };
             let moved = alpha * delta.amax();
             let relative_gain = (cost - c) / cost.max(1e-300);
             *state = next;
             cost = c;
             (pmax, rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
+            violated = v;
             if moved < self.min_step || relative_gain < self.min_relative_gain {
                 break;
             }
         }
-        IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax }
+        IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax, violation_m: violated }
     }
 }

@@ -5,11 +5,14 @@
 mod collision_proxy;
 mod human_targets;
 mod ik_solver;
+mod link_hull;
 mod retarget_error;
 mod retargeter;
+mod self_collision;
 
 pub use collision_proxy::LinkCapsule;
 pub use human_targets::{HumanFoot, HumanTargets};
-pub use ik_solver::{IkOutcome, IkSolver, IkState, IkTask};
+pub use ik_solver::{IkOutcome, IkSolver, IkState, IkTask, StepConstraint, StepConstraints};
 pub use retarget_error::RetargetError;
 pub use retargeter::{RetargetOutput, RetargetStats, run};
+pub use self_collision::{ProxyGap, SelfCollisionModel};

@@ -14,7 +14,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::human_targets::{HumanTargets, require};
-use super::{IkSolver, IkState, IkTask, RetargetError};
+use super::{IkSolver, IkState, IkTask, RetargetError, SelfCollisionModel};
 use crate::body::{BodyJoint, HumanMotion, median};
 use crate::config::RetargetSection;
 use crate::robot::{CollisionMeshes, CorrespondenceKind, RobotConfig, RobotModel, RobotMotion};
@@ -41,8 +41,18 @@ pub struct RetargetStats {
     pub human_fast_frames: usize,
     /// Mean IK iterations per frame (both stages).
     pub mean_iterations: f64,
-    /// Frames where collision avoidance or the floor constraint had to act.
-    pub avoidance_frames: usize,
+    /// Link pairs kept apart by the self-collision constraints (capsule proxies), and frames where
+    /// the final pose still has two proxies overlapping or a floor link below z = 0, with the
+    /// deepest such overlap.
+    pub collision_pairs_checked: usize,
+    /// Frames whose stage-2 solve ended with constraints violated by over margin/4 in all (m) and
+    /// got 4× the iterations.
+    pub repaired_frames: usize,
+    pub proxy_collision_frames: Vec<usize>,
+    pub deepest_proxy_collision: Option<super::ProxyGap>,
+    /// Frames in which each collision constraint is active at the end of the solve (within 1 mm
+    /// of its clearance), "link_a / link_b" (or "link / floor").
+    pub active_collision_constraints: std::collections::BTreeMap<String, usize>,
     /// Largest lift applied to keep every sole point at or above the floor (m).
     pub max_floor_lift_m: f64,
     pub solve_s: f64,
@@ -230,58 +240,9 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     for c in table {
         resolved.push((joint_of(&c.human)?, link(&c.link)?, c.kind, c.stage));
     }
-    // collision proxies; pairs already closer than the margin in the zero pose are structural
-    // (neighbouring links; the validator's rule too) and skipped
-    let mut capsule_of = std::collections::BTreeMap::new();
-    let mut names: Vec<&String> = robot.retarget.floor_links.iter().collect();
-    for g in &robot.retarget.collision_groups {
-        names.extend(g.moving.iter().chain(&g.against));
-    }
-    for name in names {
-        if !capsule_of.contains_key(name) {
-            // right-side proxies are the left ones mirrored (y → −y in the link frame): the G1 is
-            // left–right symmetric (FK agrees to 10 µm), and mirrored proxies keep the whole
-            // retarget exactly mirror-symmetric, which separately fitted meshes would not
-            let mirrored_from = name.strip_prefix("right_").map(|r| format!("left_{r}")).filter(|l| model.link_id(l).is_ok());
-            let fitted = match &mirrored_from {
-                Some(left) => super::LinkCapsule::fit(model, &meshes, left, cfg.capsules_per_link, false)?
-                    .into_iter()
-                    .map(|c| super::LinkCapsule {
-                        link: model.link_id(name).expect("checked"),
-                        name: name.clone(),
-                        a: Vector3::new(c.a.x, -c.a.y, c.a.z),
-                        b: Vector3::new(c.b.x, -c.b.y, c.b.z),
-                        radius_m: c.radius_m,
-                    })
-                    .collect(),
-                None => {
-                    let centre = !name.starts_with("left_") && !name.starts_with("right_");
-                    super::LinkCapsule::fit(model, &meshes, name, cfg.capsules_per_link, centre)?
-                }
-            };
-            capsule_of.insert(name.clone(), fitted);
-        }
-    }
-    let stand_poses = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
-    let mut pairs: Vec<(super::LinkCapsule, super::LinkCapsule)> = Vec::new();
-    for g in &robot.retarget.collision_groups {
-        for m in &g.moving {
-            for a in &g.against {
-                let (Some(cms), Some(cas)) = (capsule_of.get(m), capsule_of.get(a)) else { continue };
-                for cm in cms {
-                    for ca in cas {
-                        let (m0, m1) = cm.world(&stand_poses);
-                        let (a0, a1) = ca.world(&stand_poses);
-                        let (p, q) = super::collision_proxy::closest_points(&m0, &m1, &a0, &a1);
-                        if (p - q).norm() - cm.radius_m - ca.radius_m > cfg.collision_margin_m {
-                            pairs.push((cm.clone(), ca.clone()));
-                        }
-                    }
-                }
-            }
-        }
-    }
-    let floor_caps: Vec<super::LinkCapsule> = robot.retarget.floor_links.iter().filter_map(|n| capsule_of.get(n)).flatten().cloned().collect();
+    // self-collision and floor constraints on capsule proxies of every link
+    let foot_bodies: Vec<String> = robot.feet.iter().map(|f| f.body.clone()).collect();
+    let collision = SelfCollisionModel::build(model, &meshes, &foot_bodies, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, cfg.avoid_self_collision)?;
     // each foot's link and the y sign of its sole points (the right sole mirrors the left)
     let foot_links: Vec<(usize, f64)> = robot
         .feet
@@ -299,7 +260,10 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let mut drift_frames = 0;
     let mut iterations = 0usize;
     let mut max_lift = 0.0f64;
-    let mut avoided_frames = 0usize;
+    let mut proxy_collision_frames = Vec::new();
+    let mut closest: Option<super::ProxyGap> = None;
+    let mut active_constraints = std::collections::BTreeMap::new();
+    let mut repaired_frames = 0usize;
     let mut poses = vec![Isometry3::identity(); model.links.len()];
     for f in 0..n {
         let hip_centre = (require(human, f, LeftHip)? + require(human, f, RightHip)?) / 2.0;
@@ -366,46 +330,25 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             .map(|t| IkTask { position_weight: t.position_weight * cfg.stage1_weight_in_stage2, rotation_weight: t.rotation_weight * cfg.stage1_weight_in_stage2, ..t.clone() })
             .collect();
         both.extend(stage2);
-        let o2 = solver.solve(model, &mut st, &both, &posture);
-        // avoidance: push apart capsules closer than the margin, lift floor links, re-solve
-        let mut avoided = false;
-        for _pass in 0..3 {
-            model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
-            let mut extra = Vec::new();
-            for (cm, ca) in &pairs {
-                let (m0, m1) = cm.world(&poses);
-                let (a0, a1) = ca.world(&poses);
-                let (p, q) = super::collision_proxy::closest_points(&m0, &m1, &a0, &a1);
-                let dist = (p - q).norm();
-                let gap = dist - cm.radius_m - ca.radius_m;
-                if gap < cfg.collision_margin_m && dist > 1e-9 {
-                    let n = (p - q) / dist;
-                    let point_in_link = (poses[cm.link].inverse() * Point3::from(p)).coords;
-                    extra.push(IkTask { link: cm.link, point_in_link, target_in_world: p + n * (cfg.collision_margin_m - gap), target_rotation: None, position_weight: cfg.collision_weight, rotation_weight: 0.0 });
-                }
-            }
-            for c in &floor_caps {
-                let (a0, a1) = c.world(&poses);
-                let low = if a0.z < a1.z { a0 } else { a1 };
-                if low.z - c.radius_m < cfg.collision_margin_m {
-                    let point_in_link = (poses[c.link].inverse() * Point3::from(low)).coords;
-                    let target = Vector3::new(low.x, low.y, c.radius_m + cfg.collision_margin_m);
-                    extra.push(IkTask { link: c.link, point_in_link, target_in_world: target, target_rotation: None, position_weight: cfg.collision_weight, rotation_weight: 0.0 });
-                }
-            }
-            if extra.is_empty() {
-                break;
-            }
-            avoided = true;
-            let mut with = both.clone();
-            with.extend(extra);
-            let o = solver.solve(model, &mut st, &with, &posture);
-            iterations += o.iterations;
-        }
-        if avoided {
-            avoided_frames += 1;
+        // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve)
+        let mut o2 = solver.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
+        if o2.violation_m > cfg.collision_margin_m / 4.0 {
+            // a constraint clearly violated when the iterations ran out: keep iterating
+            let repair = IkSolver { max_iterations: 4 * cfg.iterations, ..solver.clone() };
+            let o = repair.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
+            o2.iterations += o.iterations;
+            repaired_frames += 1;
         }
         let err2 = task_errors(model, &st, &stage1, &mut poses);
+        for (a, b) in collision.active(&poses, 0.001) {
+            *active_constraints.entry(format!("{a} / {b}")).or_insert(0) += 1;
+        }
+        if let Some(c) = collision.closest(&poses, 0.0) {
+            proxy_collision_frames.push(f);
+            if closest.as_ref().is_none_or(|b: &super::ProxyGap| c.gap_m < b.gap_m) {
+                closest = Some(c);
+            }
+        }
         let drift = err1.iter().zip(&err2).map(|(a, b)| b - a).fold(0.0, f64::max);
         drift_max = drift_max.max(drift);
         if drift > cfg.stage1_tolerance_m {
@@ -497,7 +440,11 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         speed_cap_frames_not_demanded: over_cap_not_demanded,
         human_fast_frames: human_fast.iter().filter(|x| **x).count(),
         mean_iterations: iterations as f64 / n as f64,
-        avoidance_frames: avoided_frames,
+        collision_pairs_checked: collision.pair_count(),
+        repaired_frames,
+        proxy_collision_frames,
+        deepest_proxy_collision: closest,
+        active_collision_constraints: active_constraints,
         max_floor_lift_m: max_lift,
         solve_s: t0.elapsed().as_secs_f64(),
         setup_s,

@@ -6,8 +6,8 @@ mod robot_error;
 mod robot_model;
 mod robot_motion;
 
-pub use robot_config::{CollisionGroup, Correspondence, CorrespondenceKind, RetargetTable, FootConfig, LimitsSource, ModelFiles, MotorGroup, PhysicsConfig, RobotConfig, SoleSphere, SourcePackage};
+pub use robot_config::{Correspondence, CorrespondenceKind, RetargetTable, FootConfig, LimitsSource, ModelFiles, MotorGroup, PhysicsConfig, RobotConfig, SoleSphere, SourcePackage};
 pub use robot_motion::RobotMotion;
-pub use collision_mesh::CollisionMeshes;
+pub use collision_mesh::{CollisionMeshes, CollisionShape};
 pub use robot_error::RobotError;
 pub use robot_model::{ActuatedJoint, JointLimits, Link, LinkId, RobotModel};

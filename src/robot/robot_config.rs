@@ -43,16 +43,6 @@ pub struct PhysicsConfig {
 #[serde(deny_unknown_fields)]
 pub struct RetargetTable {
     pub correspondences: Vec<Correspondence>,
-    pub collision_groups: Vec<CollisionGroup>,
-    pub floor_links: Vec<String>,
-}
-
-/// Links of `moving` keep a margin from links of `against`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CollisionGroup {
-    pub moving: Vec<String>,
-    pub against: Vec<String>,
 }
 
 /// One human canonical joint ↔ one robot link point.

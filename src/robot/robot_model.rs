@@ -105,6 +105,25 @@ impl RobotModel {
         })
     }
 
+    /// The actuated joints (indices) on the tree path between two links: the joints whose angles
+    /// change the links' relative pose.
+    pub fn joints_between(&self, a: LinkId, b: LinkId) -> Vec<usize> {
+        let up = |mut l: LinkId| {
+            let mut chain = vec![l];
+            while let Some(p) = self.links[l].parent {
+                chain.push(p);
+                l = p;
+            }
+            chain
+        };
+        let (ca, cb) = (up(a), up(b));
+        let common = ca.iter().find(|l| cb.contains(l)).copied();
+        let below = |chain: &[LinkId]| chain.iter().take_while(|l| Some(**l) != common).filter_map(|l| self.links[*l].joint).collect::<Vec<_>>();
+        let mut out = below(&ca);
+        out.extend(below(&cb));
+        out
+    }
+
     pub fn joint_index(&self, name: &str) -> Result<usize, RobotError> {
         self.joints.iter().position(|j| j.name == name).ok_or_else(|| RobotError::UnknownJoint {
             name: name.to_string(),

@@ -51,9 +51,9 @@ fn mirrored(m: &mimic::body::HumanMotion) -> mimic::body::HumanMotion {
     out
 }
 
-#[test]
-fn a_mirrored_human_motion_gives_the_mirrored_robot_motion() {
-    let config = Config::default();
+/// Worst joint (rad), root position (m) and root rotation (rad) differences between the robot
+/// motion of a walk and the mirror image of the robot motion of the mirrored walk.
+fn mirror_differences(config: &Config) -> (f64, f64, f64) {
     let MotionInput::Mocap(human) = read_input(&[bandai("dataset-1_walk-left_normal_001.bvh")], &config.input).unwrap() else { panic!() };
     let mut plain = human.clone();
     plain.rotations = None;
@@ -82,8 +82,21 @@ fn a_mirrored_human_motion_gives_the_mirrored_robot_motion() {
         let mirrored = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qa.w, -qa.i, qa.j, -qa.k));
         worst_r = worst_r.max(mirrored.angle_to(&b.world_from_root_rotation[f]));
     }
-    println!("mirror: worst joint {worst_q:.2e} rad, root {worst_p:.2e} m, root rotation {worst_r:.2e} rad");
-    assert!(worst_q < 1e-3 && worst_p < 1e-3 && worst_r < 1e-3);
+    (worst_q, worst_p, worst_r)
+}
+
+#[test]
+fn a_mirrored_human_motion_gives_the_mirrored_robot_motion() {
+    // without self-collision pairs every step is mirror-exact up to rounding
+    let mut config = Config::default();
+    config.retarget.avoid_self_collision = false;
+    let (q, p, r) = mirror_differences(&config);
+    println!("mirror (floor constraints only): worst joint {q:.2e} rad, root {p:.2e} m, root rotation {r:.2e} rad");
+    assert!(q < 1e-3 && p < 1e-3 && r < 1e-3);
+    // with them, touching hulls have non-unique witness points: report, and bound loosely
+    let (q, p, r) = mirror_differences(&Config::default());
+    println!("mirror (self-collision on): worst joint {q:.2e} rad, root {p:.2e} m, root rotation {r:.2e} rad");
+    assert!(q < 0.1 && p < 0.01 && r < 0.01, "the mirrored walk's robot motion is not the mirror image");
 }
 
 #[test]
@@ -130,4 +143,21 @@ fn retarget_writes_both_csv_layouts_and_refuses_bad_input_with_exit_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("cut.bvh"));
     assert!(!out.exists());
+}
+
+#[test]
+fn a_bow_with_hands_near_the_hips_has_no_self_collision_in_mujoco() {
+    // the bow brings both hands in front of the hips and the arms against the torso: MuJoCo,
+    // colliding its own convex hulls of the MJCF, is the independent judge of the IK's constraints
+    let out = retarget(&bandai("dataset-1_bow_normal_001.bvh"));
+    let config = Config::default();
+    let v = Validator::open(&crate::common::paths(), &config).unwrap();
+    let m = v.run(&out.motion, &config.validate, 0).unwrap().metrics;
+    println!(
+        "bow: self {} frames {:?}, active constraints {:?}, proxy overlaps {} frames",
+        m.self_collision_frames, m.self_collision_pairs, out.stats.active_collision_constraints, out.stats.proxy_collision_frames.len()
+    );
+    assert!(!out.stats.active_collision_constraints.is_empty(), "the bow should bring some pair to its clearance");
+    assert_eq!(m.self_collision_frames, 0, "{:?}", m.self_collision_pairs);
+    assert_eq!(m.joint_limit_violations.count, 0);
 }

@@ -1,0 +1,334 @@
+//! Self-collision and floor constraints for the IK, on the links' convex hulls.
+//!
+//! Every pair of links with collision geometry keeps a clearance between their hulls (`link_hull.rs`): `margin_m`, or half their gap in the zero pose when that is smaller
+//! (the G1's shoulder and torso hulls are 8 mm apart at rest); parent–child pairs (MuJoCo's
+//! rule) and pairs already overlapping in the zero pose (neighbours, which no motion separates;
+//! the validator's rule) are skipped, and so are pairs moved by ≤ 3 joints that can never
+//! overlap deeper than `tolerated_overlap_m` within those joints' limits. Every link outside the feet's subtrees keeps its lowest point
+//! `margin_m` above z = 0.
+//! Bounding capsules of each link (`collision_proxy.rs`) and a bounding sphere are the broad
+//! phases that skip the hull query for pairs that are far apart.
+//!
+//! Linearisation, per pair within clearance + `band_m` (closest points p on A, q on B, unit
+//! n from B toward A): gap(x + Δ) ≈ gap + nᵀ(J_A(p) − J_B(q))Δ ≥ clearance, i.e. the step row
+//! a = nᵀ(J_A(p) − J_B(q)) with a·Δ ≥ clearance − gap; for the floor, a = e_zᵀ J(p_low).
+
+use std::cell::Cell;
+
+use nalgebra::{DVector, Isometry3, Point3, Vector3};
+use rapier3d::parry::math::Vector;
+
+use super::collision_proxy::{LinkCapsule, closest_points};
+use super::link_hull::{HullPart, PartContact};
+use super::ik_solver::{IkState, StepConstraint, StepConstraints};
+use super::RetargetError;
+use crate::robot::{CollisionMeshes, LinkId, RobotModel};
+
+/// One link's geometry: hull parts, capsule index range, and a bounding sphere (link frame).
+struct LinkGeom {
+    link: LinkId,
+    name: String,
+    parts: Vec<HullPart>,
+    capsules: std::ops::Range<usize>,
+    centre: Vector3<f64>,
+    radius_m: f64,
+    /// Largest distance of the geometry from the link origin (m).
+    reach_m: f64,
+}
+
+struct LinkPair {
+    a: usize,
+    b: usize,
+    /// Clearance kept between the two links (m).
+    clearance_m: f64,
+    /// The last GJK separating direction of this pair (a warm start).
+    guess: Cell<Option<Vector>>,
+    /// A lower bound on the gap at the last hull query and b's pose in a's frame then: while b
+    /// has moved by δ ≤ |Δt| + θ·reach_b since, the gap is still ≥ bound − δ (no query needed).
+    last: Cell<Option<(f64, Isometry3<f64>)>>,
+}
+
+/// The closest approach of two links (or a link and the floor, `link_b` = "floor") at some pose.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ProxyGap {
+    pub link_a: String,
+    pub link_b: String,
+    /// Hull distance (m; negative = penetration depth).
+    pub gap_m: f64,
+}
+
+/// The robot's collision geometry, the pairs that are checked and the floor links.
+pub struct SelfCollisionModel {
+    links: Vec<LinkGeom>,
+    capsules: Vec<LinkCapsule>,
+    pairs: Vec<LinkPair>,
+    floor: Vec<usize>,
+    /// Clearance kept between hulls and above the floor (m).
+    pub margin_m: f64,
+    /// Pairs closer than clearance + band are linearised into constraints (m): the step then
+    /// cannot jump through a pair that is still apart.
+    pub band_m: f64,
+    /// Pairs skipped as neighbours (overlapping in the zero pose), for the report.
+    pub skipped_pairs: Vec<(String, String)>,
+    /// Pairs moved relative to each other by ≤ 3 joints whose deepest overlap over those joints'
+    /// whole range (a 33-, 17- or 7-step sweep per joint) is shallower than the tolerated overlap:
+    /// never checked.
+    pub unreachable_pairs: usize,
+}
+
+/// What `near` reports: a link pair (or floor link, b == a) with its contact.
+struct Near {
+    a: usize,
+    b: usize,
+    contact: PartContact,
+    clearance_m: f64,
+}
+
+impl SelfCollisionModel {
+    /// Geometry for every link with collision elements (right-side links are the left ones
+    /// mirrored: the G1 is left–right symmetric and mirrored geometry keeps the retarget exactly
+    /// mirror-symmetric; centre links get a mirror-symmetric bound), the checked pairs with their
+    /// clearances, and the floor links.
+    pub fn build(model: &RobotModel, meshes: &CollisionMeshes, foot_links: &[String], slices: usize, margin_m: f64, band_m: f64, tolerated_overlap_m: f64, self_collision: bool) -> Result<Self, RetargetError> {
+        let with_geometry: Vec<String> = meshes.links_with_collision().into_iter().filter(|n| model.link_id(n).is_ok()).collect();
+        let twin = |n: &str| -> Option<String> {
+            let t = if let Some(r) = n.strip_prefix("left_") { format!("right_{r}") } else { format!("left_{}", n.strip_prefix("right_")?) };
+            model.link_id(&t).is_ok().then_some(t)
+        };
+        // a side link without geometry whose twin has some gets the twin's, mirrored (the G1's
+        // URDF misspells left_pinky_link's <collision>, which MuJoCo's MJCF has)
+        let mut names = with_geometry.clone();
+        for n in &with_geometry {
+            if let Some(t) = twin(n).filter(|t| !names.contains(t)) {
+                names.push(t);
+            }
+        }
+        let mut capsules = Vec::new();
+        let mut links = Vec::new();
+        for name in &names {
+            let link = model.link_id(name)?;
+            // right links are built from the left twin (mirrored) when it has geometry, left links
+            // from the right twin only when they have none
+            let source = twin(name).filter(|t| with_geometry.contains(t) && (name.starts_with("right_") || !with_geometry.contains(name)));
+            let left = source.as_ref();
+            let centre_link = !name.starts_with("left_") && !name.starts_with("right_");
+            let (fitted, parts): (Vec<LinkCapsule>, Vec<HullPart>) = match &left {
+                Some(l) => (
+                    LinkCapsule::fit(model, meshes, l, slices, false)?.iter().map(|c| c.mirrored_onto(link, name)).collect(),
+                    HullPart::from_shapes(&meshes.shapes(l)?, true, false, name)?,
+                ),
+                None => (LinkCapsule::fit(model, meshes, name, slices, centre_link)?, HullPart::from_shapes(&meshes.shapes(name)?, false, centre_link, name)?),
+            };
+            if fitted.is_empty() || parts.is_empty() {
+                continue;
+            }
+            let ends: Vec<Vector3<f64>> = fitted.iter().flat_map(|c| [c.a, c.b]).collect();
+            let centre = ends.iter().sum::<Vector3<f64>>() / ends.len() as f64;
+            let reach_m = fitted.iter().map(|c| c.a.norm().max(c.b.norm()) + c.radius_m).fold(0.0, f64::max);
+            let radius_m = fitted.iter().map(|c| (c.a - centre).norm().max((c.b - centre).norm()) + c.radius_m).fold(0.0, f64::max);
+            links.push(LinkGeom { link, name: name.clone(), parts, capsules: capsules.len()..capsules.len() + fitted.len(), centre, radius_m, reach_m });
+            capsules.extend(fitted);
+        }
+        // every link outside the feet's subtrees stays above the floor (the feet have their own
+        // sole targets and the final lift)
+        let foot_ids: Vec<LinkId> = foot_links.iter().map(|n| model.link_id(n)).collect::<Result<_, _>>()?;
+        let in_foot = |mut l: LinkId| loop {
+            if foot_ids.contains(&l) {
+                break true;
+            }
+            match model.links[l].parent {
+                Some(p) => l = p,
+                None => break false,
+            }
+        };
+        let floor: Vec<usize> = (0..links.len()).filter(|&k| !in_foot(links[k].link)).collect();
+        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, skipped_pairs: Vec::new(), unreachable_pairs: 0 };
+        // clearances from the zero pose
+        let zero = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
+        let zero_centres = me.centres(&zero);
+        for i in 0..if self_collision { me.links.len() } else { 0 } {
+            for j in i + 1..me.links.len() {
+                let (li, lj) = (me.links[i].link, me.links[j].link);
+                let guess = Cell::new(None);
+                if model.links[li].parent == Some(lj) || model.links[lj].parent == Some(li) {
+                    continue;
+                }
+                let rest = me.pair_contact(i, j, &zero, &zero_centres, 2.0 * margin_m, &guess, None).map(|c| c.gap_m);
+                let clearance_m = match rest {
+                    Some(g) if g <= 0.0 => {
+                        me.skipped_pairs.push((me.links[i].name.clone(), me.links[j].name.clone()));
+                        continue;
+                    }
+                    Some(g) => margin_m.min(g / 2.0),
+                    None => margin_m,
+                };
+                // links moved relative to each other by at most 3 joints: sweep those joints over
+                // their range; a pair whose deepest overlap on the whole grid is shallower than
+                // `tolerated_overlap_m` is left free (overlapping hulls of neighbouring links are
+                // mesh artefacts; the validator does not count contacts that shallow)
+                let path = model.joints_between(li, lj);
+                if path.len() <= 3 {
+                    let steps: usize = [1, 33, 17, 7][path.len()];
+                    let mut q = vec![0.0; model.dof()];
+                    let mut closest = f64::INFINITY;
+                    let mut poses = zero.clone();
+                    for k in 0..steps.pow(path.len() as u32) {
+                        let mut rest_k = k;
+                        for &jt in &path {
+                            let lim = &model.joints[jt].limits;
+                            q[jt] = lim.lower_rad + (lim.upper_rad - lim.lower_rad) * (rest_k % steps) as f64 / (steps - 1) as f64;
+                            rest_k /= steps;
+                        }
+                        model.forward_kinematics_into(&Isometry3::translation(0.0, 0.0, 1.0), &q, &mut poses)?;
+                        let centres = me.centres(&poses);
+                        if let Some(c) = me.pair_contact(i, j, &poses, &centres, 2.0 * margin_m, &guess, None) {
+                            closest = closest.min(c.gap_m);
+                        }
+                    }
+                    if closest > -tolerated_overlap_m {
+                        me.unreachable_pairs += 1;
+                        continue;
+                    }
+                }
+                me.pairs.push(LinkPair { a: i, b: j, clearance_m, guess: Cell::new(None), last: Cell::new(None) });
+            }
+        }
+        Ok(me)
+    }
+
+    /// World positions of the links' bounding-sphere centres.
+    fn centres(&self, poses: &[Isometry3<f64>]) -> Vec<Point3<f64>> {
+        self.links.iter().map(|g| poses[g.link] * Point3::from(g.centre)).collect()
+    }
+
+    /// Number of checked link pairs.
+    pub fn pair_count(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// The closest contact of two links' parts, if any is nearer than `within` (after the broad phases).
+    fn pair_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], centres: &[Point3<f64>], within: f64, guess: &Cell<Option<Vector>>, last: Option<&Cell<Option<(f64, Isometry3<f64>)>>>) -> Option<PartContact> {
+        let (ga, gb) = (&self.links[i], &self.links[j]);
+        let (ta, tb) = (&poses[ga.link], &poses[gb.link]);
+        if (centres[i] - centres[j]).norm() - ga.radius_m - gb.radius_m >= within {
+            return None;
+        }
+        let a_from_b = ta.inverse() * tb;
+        if let Some((bound, then)) = last.and_then(|c| c.get()) {
+            let moved = (a_from_b.translation.vector - then.translation.vector).norm() + (a_from_b.rotation * then.rotation.inverse()).angle() * gb.reach_m;
+            if bound - moved >= within {
+                return None;
+            }
+        }
+        let caps_near = ga.capsules.clone().any(|x| gb.capsules.clone().any(|y| capsule_gap(&self.capsules[x], &self.capsules[y], poses).2 < within));
+        if !caps_near {
+            return None;
+        }
+        let mut best: Option<PartContact> = None;
+        for pa in &ga.parts {
+            for pb in &gb.parts {
+                if let Some(c) = pa.contact(ta, pb, tb, within, guess) {
+                    if c.gap_m < within && best.is_none_or(|b| c.gap_m < b.gap_m) {
+                        best = Some(c);
+                    }
+                }
+            }
+        }
+        if let Some(cell) = last {
+            cell.set(Some((best.map_or(within, |b| b.gap_m), a_from_b)));
+        }
+        best
+    }
+
+    /// Calls `f` for every checked pair closer than its clearance + `extra`, and every floor link
+    /// lower than margin + `extra`.
+    fn near(&self, poses: &[Isometry3<f64>], extra: f64, mut f: impl FnMut(Near)) {
+        let centres = self.centres(poses);
+        for pair in &self.pairs {
+            if let Some(contact) = self.pair_contact(pair.a, pair.b, poses, &centres, pair.clearance_m + extra, &pair.guess, Some(&pair.last)) {
+                f(Near { a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
+            }
+        }
+        for &l in &self.floor {
+            let g = &self.links[l];
+            // the capsules contain the hulls: skip the hull scan when every capsule is high enough
+            let low_capsule = g.capsules.clone().map(|c| {
+                let (a0, a1) = self.capsules[c].world(poses);
+                a0.z.min(a1.z) - self.capsules[c].radius_m
+            });
+            if low_capsule.fold(f64::INFINITY, f64::min) >= self.margin_m + extra {
+                continue;
+            }
+            for part in &g.parts {
+                let (low, height) = part.lowest(&poses[g.link]);
+                if height < self.margin_m + extra {
+                    let on_floor = Vector3::new(low.x, low.y, 0.0);
+                    f(Near { a: l, b: l, contact: PartContact { point_a: low, point_b: on_floor, normal_ab: -Vector3::z(), gap_m: height }, clearance_m: self.margin_m });
+                }
+            }
+        }
+    }
+
+    /// The pairs (and floor links) at or inside their clearance + `tol` at a pose: the active constraints.
+    pub fn active(&self, poses: &[Isometry3<f64>], tol: f64) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        self.near(poses, tol, |n| out.push((self.links[n.a].name.clone(), if n.a == n.b { "floor".into() } else { self.links[n.b].name.clone() })));
+        out
+    }
+
+    /// The deepest overlap at a pose (hull pairs and floor), or None when nothing is below `within`.
+    pub fn closest(&self, poses: &[Isometry3<f64>], within: f64) -> Option<ProxyGap> {
+        let mut best: Option<ProxyGap> = None;
+        self.near(poses, within - self.margin_m, |n| {
+            if n.contact.gap_m < within && best.as_ref().is_none_or(|b| n.contact.gap_m < b.gap_m) {
+                best = Some(ProxyGap {
+                    link_a: self.links[n.a].name.clone(),
+                    link_b: if n.a == n.b { "floor".into() } else { self.links[n.b].name.clone() },
+                    gap_m: n.contact.gap_m,
+                });
+            }
+        });
+        best
+    }
+}
+/// Closest points and gap (distance minus radii) of two capsules at the given link poses.
+fn capsule_gap(a: &LinkCapsule, b: &LinkCapsule, poses: &[Isometry3<f64>]) -> (Vector3<f64>, Vector3<f64>, f64) {
+    let (a0, a1) = a.world(poses);
+    let (b0, b1) = b.world(poses);
+    let (p, q) = closest_points(&a0, &a1, &b0, &b1);
+    let d = (p - q).norm();
+    (p, q, d - a.radius_m - b.radius_m)
+}
+
+impl StepConstraints for SelfCollisionModel {
+    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>) {
+        let cols = 6 + model.dof();
+        self.near(poses, self.band_m, |n| {
+            let la = self.links[n.a].link;
+            let point_a = (poses[la].inverse() * Point3::from(n.contact.point_a)).coords;
+            let ja = model.point_jacobian(poses, &state.world_from_root, la, &point_a);
+            let mut a = DVector::<f64>::zeros(cols);
+            if n.a == n.b {
+                // floor: the lowest point's height
+                for c in 0..cols {
+                    a[c] = ja[(2, c)];
+                }
+            } else {
+                let lb = self.links[n.b].link;
+                let dir = -n.contact.normal_ab;
+                let point_b = (poses[lb].inverse() * Point3::from(n.contact.point_b)).coords;
+                let jb = model.point_jacobian(poses, &state.world_from_root, lb, &point_b);
+                for c in 0..cols {
+                    a[c] = (0..3).map(|k| dir[k] * (ja[(k, c)] - jb[(k, c)])).sum();
+                }
+            }
+            out.push(StepConstraint { a, b: n.clearance_m - n.contact.gap_m });
+        });
+    }
+
+    fn violation(&self, poses: &[Isometry3<f64>]) -> f64 {
+        let mut v = 0.0;
+        self.near(poses, 0.0, |n| v += (n.clearance_m - n.contact.gap_m).max(0.0));
+        v
+    }
+}
