@@ -1,5 +1,5 @@
-//! Retargeting speed, one thread: frames per second of the per-frame loop (two IK stages plus
-//! avoidance) on real mocap, beside a baseline in the same run: one FK and the 14 task Jacobians
+//! Retargeting speed, one thread: frames per second of the per-frame loop (two IK stages, the
+//! second under the self-collision and floor constraints) on real mocap, beside a baseline in the same run: one FK and the 14 task Jacobians
 //! per frame (a single linearisation, the least any Jacobian-based IK must do per frame).
 //! Run: `cargo bench --bench retarget` (needs ../shared/data).
 

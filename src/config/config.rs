@@ -83,6 +83,10 @@ pub struct RetargetSection {
     /// and exactly mirror-symmetric: with contacts, GJK's witness points on touching faces are
     /// not unique and the two sides may settle on different ones).
     pub avoid_self_collision: bool,
+    /// A solve stops when a step lowers its cost by less than this share (default 1e-6: the
+    /// retarget's tasks conflict, so the cost never reaches zero; a stricter 1e-10 spends ~40 %
+    /// more iterations for sub-millimetre changes).
+    pub min_relative_gain: f64,
     /// Capsules fitted per collision link, stacked along its mesh's principal axis (default 3).
     pub capsules_per_link: usize,
     /// Weight of the posture term (1/rad²; default 0.2): smooths frame to frame and settles
@@ -115,6 +119,7 @@ impl Default for RetargetSection {
             collision_band_m: 0.02,
             tolerated_overlap_m: 0.005,
             avoid_self_collision: true,
+            min_relative_gain: 1e-6,
             capsules_per_link: 3,
             posture_weight: 0.2,
             posture_to_standing: 0.1,

@@ -60,6 +60,8 @@ pub struct IkOutcome {
     pub max_rotation_error_rad: f64,
     /// Total constraint violation at the end (m; 0 without constraints).
     pub violation_m: f64,
+    /// The merit at the end: |W^½ e|² + w_p|q − q_posture|² + ρ·violation.
+    pub cost: f64,
 }
 
 /// Solver settings (documented defaults in `Default`).
@@ -329,10 +331,11 @@ impl IkSolver {
             cost = c;
             (pmax, rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
             violated = v;
-            if moved < self.min_step || relative_gain < self.min_relative_gain {
+            // a violated constraint keeps the iteration going as long as steps are accepted
+            if moved < self.min_step || (relative_gain < self.min_relative_gain && violated == 0.0) {
                 break;
             }
         }
-        IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax, violation_m: violated }
+        IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax, violation_m: violated, cost }
     }
 }

@@ -2,9 +2,11 @@
 //!
 //! MuJoCo collides the convex hull of each mesh; the G1's hulls have 400–5600 vertices, and a
 //! support-function scan over them costs ~25 µs per distance query (parry's ConvexPolyhedron
-//! scans every point). `ClimbingHull` finds the support point by hill climbing over the hull's
-//! edge graph from the previous answer (a local maximum of a linear function on a convex
-//! polytope is global), so GJK/EPA queries cost a few µs, as MuJoCo's own mesh graph does.
+//! scans every point). `ClimbingHull` looks the direction up in a cube map of precomputed
+//! support vertices (6 faces × 8 × 8 cells) and hill-climbs the hull's edge graph from there (a
+//! local maximum of a linear function on a convex polytope is global), as MuJoCo's mesh graph
+//! does. The answer depends on the direction only, and a mirrored hull (right from left) keeps
+//! the vertex numbering, so mirrored queries give exactly mirrored answers.
 
 use std::cell::Cell;
 
@@ -17,15 +19,52 @@ use rapier3d::parry::shape::{Ball, ConvexPolyhedron, Cylinder, SupportMap};
 use super::RetargetError;
 use crate::robot::CollisionShape;
 
-/// A convex hull whose support point is found by hill climbing on its edge graph, from the
-/// better of the previous answer and the support vertex of the nearest of 26 seed directions.
+/// Cells per cube-map face side (even, so the y-mirror maps cells onto cells).
+const CELLS: usize = 8;
+
+/// The cube-map cell of a direction: face (major axis and sign), then two in-face indices.
+fn cell_of(d: Vector) -> usize {
+    let (ax, ay, az) = (d.x.abs(), d.y.abs(), d.z.abs());
+    let (axis, m, u, v) = if ax >= ay && ax >= az { (0, ax, d.y, d.z) } else if ay >= az { (1, ay, d.x, d.z) } else { (2, az, d.x, d.y) };
+    let negative = [d.x, d.y, d.z][axis] < 0.0;
+    let index = |c: f32| ((((c / m.max(f32::MIN_POSITIVE)) + 1.0) * 0.5 * CELLS as f32) as usize).min(CELLS - 1);
+    ((axis * 2 + negative as usize) * CELLS + index(u)) * CELLS + index(v)
+}
+
+/// The centre direction of a cube-map cell.
+fn cell_direction(cell: usize) -> Vector {
+    let (face, rest) = (cell / (CELLS * CELLS), cell % (CELLS * CELLS));
+    let (axis, sign) = (face / 2, if face % 2 == 1 { -1.0 } else { 1.0 });
+    let centre = |i: usize| (i as f32 + 0.5) / CELLS as f32 * 2.0 - 1.0;
+    let (u, v) = (centre(rest / CELLS), centre(rest % CELLS));
+    match axis {
+        0 => Vector::new(sign, u, v),
+        1 => Vector::new(u, sign, v),
+        _ => Vector::new(u, v, sign),
+    }
+}
+
+/// The cell that the y-mirror of a cell's directions falls in.
+fn mirrored_cell(cell: usize) -> usize {
+    let (face, rest) = (cell / (CELLS * CELLS), cell % (CELLS * CELLS));
+    let (iu, iv) = (rest / CELLS, rest % CELLS);
+    match face / 2 {
+        0 => (face * CELLS + (CELLS - 1 - iu)) * CELLS + iv,   // u = y
+        1 => ((face ^ 1) * CELLS + iu) * CELLS + iv,           // the ±y faces swap
+        _ => (face * CELLS + iu) * CELLS + (CELLS - 1 - iv),   // v = y
+    }
+}
+
+/// A convex hull whose support point is found by hill climbing on its edge graph from a
+/// cube-map start vertex.
+#[derive(Clone)]
 struct ClimbingHull {
     points: Vec<Vector>,
     /// Edge graph in compressed rows: the neighbours of vertex v are `adjacent[first[v]..first[v + 1]]`.
     first: Vec<u32>,
     adjacent: Vec<u32>,
-    seeds: Vec<(Vector, u32)>,
-    start: Cell<u32>,
+    /// Support vertex of each cube-map cell's centre direction.
+    start: Vec<u32>,
 }
 
 impl ClimbingHull {
@@ -37,19 +76,6 @@ impl ClimbingHull {
             neighbours[a as usize].push(b);
             neighbours[b as usize].push(a);
         }
-        let mut seeds = Vec::new();
-        for x in -1i32..=1 {
-            for y in -1i32..=1 {
-                for z in -1i32..=1 {
-                    if (x, y, z) == (0, 0, 0) {
-                        continue;
-                    }
-                    let d = Vector::new(x as f32, y as f32, z as f32).normalize();
-                    let best = (0..points.len()).max_by(|&a, &b| points[a].dot(d).total_cmp(&points[b].dot(d))).unwrap_or(0);
-                    seeds.push((d, best as u32));
-                }
-            }
-        }
         let mut first = Vec::with_capacity(points.len() + 1);
         let mut adjacent = Vec::new();
         for n in &neighbours {
@@ -57,19 +83,27 @@ impl ClimbingHull {
             adjacent.extend(n);
         }
         first.push(adjacent.len() as u32);
-        Self { points, first, adjacent, seeds, start: Cell::new(0) }
+        let mut me = Self { points, first, adjacent, start: Vec::new() };
+        // fill the cube map by exhaustive search, so it is exact (6·64 scans, once)
+        me.start = (0..6 * CELLS * CELLS)
+            .map(|c| {
+                let d = cell_direction(c);
+                (0..me.points.len()).fold(0u32, |best, i| if me.points[i].dot(d) > me.points[best as usize].dot(d) { i as u32 } else { best })
+            })
+            .collect();
+        me
     }
-}
 
-impl SupportMap for ClimbingHull {
-    fn local_support_point(&self, dir: Vector) -> Vector {
-        let seed = self.seeds.iter().max_by(|a, b| a.0.dot(dir).total_cmp(&b.0.dot(dir))).map_or(0, |s| s.1 as usize);
-        let previous = self.start.get() as usize;
-        let (mut at, mut best) = (seed, self.points[seed].dot(dir));
-        let h_prev = self.points[previous].dot(dir);
-        if h_prev > best {
-            (at, best) = (previous, h_prev);
-        }
+    /// The same hull reflected y → −y, vertex numbering and graph kept.
+    fn mirrored(&self) -> Self {
+        let points = self.points.iter().map(|p| Vector::new(p.x, -p.y, p.z)).collect();
+        let start = (0..self.start.len()).map(|c| self.start[mirrored_cell(c)]).collect();
+        Self { points, first: self.first.clone(), adjacent: self.adjacent.clone(), start }
+    }
+
+    fn climb(&self, dir: Vector) -> usize {
+        let mut at = self.start[cell_of(dir)] as usize;
+        let mut best = self.points[at].dot(dir);
         loop {
             let mut next = None;
             for &n in &self.adjacent[self.first[at] as usize..self.first[at + 1] as usize] {
@@ -81,11 +115,33 @@ impl SupportMap for ClimbingHull {
             }
             match next {
                 Some(n) => at = n,
-                None => break,
+                None => return at,
             }
         }
-        self.start.set(at as u32);
-        self.points[at]
+    }
+}
+
+impl SupportMap for ClimbingHull {
+    fn local_support_point(&self, dir: Vector) -> Vector {
+        self.points[self.climb(dir)]
+    }
+}
+
+/// The convex shapes a link is made of.
+#[derive(Clone)]
+enum PartShape {
+    Hull(ClimbingHull),
+    Ball(Ball),
+    Cylinder(Cylinder),
+}
+
+impl PartShape {
+    fn support_map(&self) -> &dyn SupportMap {
+        match self {
+            PartShape::Hull(h) => h,
+            PartShape::Ball(b) => b,
+            PartShape::Cylinder(c) => c,
+        }
     }
 }
 
@@ -96,12 +152,11 @@ fn pose(iso: &Isometry3<f64>) -> Pose {
 }
 
 /// One convex part of a link: its shape and its pose in the link frame.
+#[derive(Clone)]
 pub struct HullPart {
     pub link_from_part: Isometry3<f64>,
-    shape: Box<dyn SupportMap>,
-    /// Hull vertices (link frame) for the lowest-point query; empty for spheres and cylinders.
-    points: Vec<Vector3<f64>>,
-    /// Sphere / cylinder data for the lowest-point query: (centre a, centre b, radius).
+    shape: PartShape,
+    /// Sphere / cylinder data (link frame): (centre a, centre b, radius).
     round: Option<(Vector3<f64>, Vector3<f64>, f64)>,
 }
 
@@ -117,29 +172,14 @@ pub struct PartContact {
 }
 
 impl HullPart {
-    /// Parts of one link from its collision elements; `mirror` maps y → −y (a right link built
-    /// from its left twin), `symmetric` adds the mirror image of the points (centre links).
-    pub fn from_shapes(shapes: &[CollisionShape], mirror: bool, symmetric: bool, link: &str) -> Result<Vec<HullPart>, RetargetError> {
-        let m = |v: &Vector3<f64>| if mirror { Vector3::new(v.x, -v.y, v.z) } else { *v };
+    /// Parts of one link from its collision elements; `symmetric` adds the mirror image (y → −y)
+    /// of every element (centre links get a mirror-symmetric bound).
+    pub fn from_shapes(shapes: &[CollisionShape], symmetric: bool, link: &str) -> Result<Vec<HullPart>, RetargetError> {
+        let m = |v: &Vector3<f64>| *v;
         let flip = |v: &Vector3<f64>| Vector3::new(v.x, -v.y, v.z);
         let mut out = Vec::new();
         let mut points: Vec<Vector3<f64>> = Vec::new();
-        let round = |a: Vector3<f64>, b: Vector3<f64>, r: f64, out: &mut Vec<HullPart>| {
-            let axis = b - a;
-            if axis.norm() < 1e-9 {
-                out.push(HullPart { link_from_part: Isometry3::translation(a.x, a.y, a.z), shape: Box::new(Ball::new(r as f32)), points: Vec::new(), round: Some((a, a, r)) });
-            } else {
-                // parry cylinders run along their local y
-                let rot = UnitQuaternion::rotation_between(&Vector3::y(), &axis).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
-                let c = (a + b) / 2.0;
-                out.push(HullPart {
-                    link_from_part: Isometry3::from_parts(Translation3::from(c), rot),
-                    shape: Box::new(Cylinder::new((axis.norm() / 2.0) as f32, r as f32)),
-                    points: Vec::new(),
-                    round: Some((a, b, r)),
-                });
-            }
-        };
+        let round = |a: Vector3<f64>, b: Vector3<f64>, r: f64, out: &mut Vec<HullPart>| out.push(Self::round(a, b, r));
         for s in shapes {
             match s {
                 CollisionShape::Points(p) => points.extend(p.iter().map(m)),
@@ -166,11 +206,30 @@ impl HullPart {
             let hull = ConvexPolyhedron::from_convex_hull(&pts).ok_or_else(|| RetargetError::Input {
                 reason: format!("link '{link}': its collision mesh ({} vertices) has no convex hull; fix: check the mesh file", points.len()),
             })?;
-            let climbing = ClimbingHull::new(&hull);
-            let verts = climbing.points.iter().map(|p| Vector3::new(p.x as f64, p.y as f64, p.z as f64)).collect();
-            out.push(HullPart { link_from_part: Isometry3::identity(), shape: Box::new(climbing), points: verts, round: None });
+            out.push(HullPart { link_from_part: Isometry3::identity(), shape: PartShape::Hull(ClimbingHull::new(&hull)), round: None });
         }
         Ok(out)
+    }
+
+    /// A sphere (a = b) or a cylinder between two end-cap centres (link frame).
+    fn round(a: Vector3<f64>, b: Vector3<f64>, r: f64) -> HullPart {
+        let axis = b - a;
+        if axis.norm() < 1e-9 {
+            return HullPart { link_from_part: Isometry3::translation(a.x, a.y, a.z), shape: PartShape::Ball(Ball::new(r as f32)), round: Some((a, a, r)) };
+        }
+        // parry cylinders run along their local y
+        let rot = UnitQuaternion::rotation_between(&Vector3::y(), &axis).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+        HullPart { link_from_part: Isometry3::from_parts(Translation3::from((a + b) / 2.0), rot), shape: PartShape::Cylinder(Cylinder::new((axis.norm() / 2.0) as f32, r as f32)), round: Some((a, b, r)) }
+    }
+
+    /// The part reflected y → −y in the link frame (a right link from its left twin).
+    pub fn mirrored(&self) -> HullPart {
+        let flip = |v: &Vector3<f64>| Vector3::new(v.x, -v.y, v.z);
+        match (&self.shape, self.round) {
+            (PartShape::Hull(h), _) => HullPart { link_from_part: Isometry3::identity(), shape: PartShape::Hull(h.mirrored()), round: None },
+            (_, Some((a, b, r))) => Self::round(flip(&a), flip(&b), r),
+            _ => unreachable!("round parts carry their data"),
+        }
     }
 
     /// Closest approach to another part, or None when farther apart than `within` (m).
@@ -182,7 +241,7 @@ impl HullPart {
         let wb = world_from_other * other.link_from_part;
         let pos12 = pose(&(wa.inverse() * wb));
         let mut simplex = VoronoiSimplex::new();
-        let result = contact_support_map_support_map_with_params(&pos12, self.shape.as_ref(), other.shape.as_ref(), within as f32, &mut simplex, guess.get());
+        let result = contact_support_map_support_map_with_params(&pos12, self.shape.support_map(), other.shape.support_map(), within as f32, &mut simplex, guess.get());
         let v = |x: Vector| Vector3::new(x.x as f64, x.y as f64, x.z as f64);
         match result {
             GJKResult::ClosestPoints(p1, p2_in_1, n1) => {
@@ -210,7 +269,10 @@ impl HullPart {
                 (low - Vector3::new(0.0, 0.0, r), low.z - r)
             }
             None => {
-                let low = self.points.iter().map(|p| (world_from_link * nalgebra::Point3::from(*p)).coords).min_by(|a, b| a.z.total_cmp(&b.z)).expect("a hull has points");
+                let PartShape::Hull(h) = &self.shape else { unreachable!("hull parts have no round data") };
+                let down = world_from_link.rotation.inverse() * -Vector3::z();
+                let p = h.points[h.climb(Vector::new(down.x as f32, down.y as f32, down.z as f32))];
+                let low = (world_from_link * nalgebra::Point3::new(p.x as f64, p.y as f64, p.z as f64)).coords;
                 (low, low.z)
             }
         }

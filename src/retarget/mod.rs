@@ -15,4 +15,4 @@ pub use human_targets::{HumanFoot, HumanTargets};
 pub use ik_solver::{IkOutcome, IkSolver, IkState, IkTask, StepConstraint, StepConstraints};
 pub use retarget_error::RetargetError;
 pub use retargeter::{RetargetOutput, RetargetStats, run};
-pub use self_collision::{ProxyGap, SelfCollisionModel};
+pub use self_collision::{CollisionSummary, ProxyGap, SelfCollisionModel};

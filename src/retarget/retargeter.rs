@@ -48,6 +48,8 @@ pub struct RetargetStats {
     /// Frames whose stage-2 solve ended with constraints violated by over margin/4 in all (m) and
     /// got 4× the iterations.
     pub repaired_frames: usize,
+    /// Of those, frames still overlapping that were solved again from the previous frame's joints.
+    pub restarted_frames: usize,
     pub proxy_collision_frames: Vec<usize>,
     pub deepest_proxy_collision: Option<super::ProxyGap>,
     /// Frames in which each collision constraint is active at the end of the solve (within 1 mm
@@ -251,7 +253,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         .collect::<Result<_, RetargetError>>()?;
     let setup_s = t0.elapsed().as_secs_f64();
     let t_loop = Instant::now();
-    let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, ..IkSolver::default() };
+    let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, min_relative_gain: cfg.min_relative_gain, ..IkSolver::default() };
     let q_stand = robot.standing_q()?;
     let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
     let mut state: Option<IkState> = None;
@@ -264,6 +266,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let mut closest: Option<super::ProxyGap> = None;
     let mut active_constraints = std::collections::BTreeMap::new();
     let mut repaired_frames = 0usize;
+    let mut restarted_frames = 0usize;
     let mut poses = vec![Isometry3::identity(); model.links.len()];
     for f in 0..n {
         let hip_centre = (require(human, f, LeftHip)? + require(human, f, RightHip)?) / 2.0;
@@ -331,19 +334,46 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             .collect();
         both.extend(stage2);
         // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve)
+        model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+        collision.prepare(&poses, 0.1);
         let mut o2 = solver.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
-        if o2.violation_m > cfg.collision_margin_m / 4.0 {
-            // a constraint clearly violated when the iterations ran out: keep iterating
+        collision.release();
+        model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+        let mut summary = collision.summary(&poses, 0.001);
+        if summary.violation_m > cfg.collision_margin_m / 4.0 {
+            // a constraint clearly violated when the iterations ran out: keep iterating, over
+            // every pair, with 4× the iterations
             let repair = IkSolver { max_iterations: 4 * cfg.iterations, ..solver.clone() };
-            let o = repair.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
-            o2.iterations += o.iterations;
+            let first = repair.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
+            o2.iterations += first.iterations;
             repaired_frames += 1;
+            model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+            summary = collision.summary(&poses, 0.001);
+            if summary.deepest.is_some() {
+                // still overlapping (the warm start can jump a hand into the hip, and pushing it
+                // out fights its target): solve again from the previous frame's joints, which
+                // were apart (self-collision does not depend on the root), and keep that if it
+                // overlaps less
+                let mut again = IkState { world_from_root: st.world_from_root, q: posture_base.q.clone() };
+                let o = repair.solve_constrained(model, &mut again, &both, &posture, Some(&collision));
+                o2.iterations += o.iterations;
+                model.forward_kinematics_into(&again.world_from_root, &again.q, &mut poses)?;
+                let second = collision.summary(&poses, 0.001);
+                let depth = |s: &super::CollisionSummary| s.deepest.as_ref().map_or(0.0, |d| -d.gap_m);
+                if depth(&second) < depth(&summary) {
+                    st = again;
+                    summary = second;
+                    restarted_frames += 1;
+                }
+                model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+            }
+            model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         }
         let err2 = task_errors(model, &st, &stage1, &mut poses);
-        for (a, b) in collision.active(&poses, 0.001) {
+        for (a, b) in &summary.active {
             *active_constraints.entry(format!("{a} / {b}")).or_insert(0) += 1;
         }
-        if let Some(c) = collision.closest(&poses, 0.0) {
+        if let Some(c) = summary.deepest {
             proxy_collision_frames.push(f);
             if closest.as_ref().is_none_or(|b: &super::ProxyGap| c.gap_m < b.gap_m) {
                 closest = Some(c);
@@ -442,6 +472,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         mean_iterations: iterations as f64 / n as f64,
         collision_pairs_checked: collision.pair_count(),
         repaired_frames,
+        restarted_frames,
         proxy_collision_frames,
         deepest_proxy_collision: closest,
         active_collision_constraints: active_constraints,

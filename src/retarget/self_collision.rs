@@ -70,10 +70,20 @@ pub struct SelfCollisionModel {
     pub band_m: f64,
     /// Pairs skipped as neighbours (overlapping in the zero pose), for the report.
     pub skipped_pairs: Vec<(String, String)>,
+    /// When set (by `prepare`), the pair indices the queries look at.
+    candidates: std::cell::RefCell<Option<Vec<usize>>>,
     /// Pairs moved relative to each other by ≤ 3 joints whose deepest overlap over those joints'
     /// whole range (a 33-, 17- or 7-step sweep per joint) is shallower than the tolerated overlap:
     /// never checked.
     pub unreachable_pairs: usize,
+}
+
+/// What one pass over every pair found (`SelfCollisionModel::summary`).
+#[derive(Debug, Clone)]
+pub struct CollisionSummary {
+    pub violation_m: f64,
+    pub deepest: Option<ProxyGap>,
+    pub active: Vec<(String, String)>,
 }
 
 /// What `near` reports: a link pair (or floor link, b == a) with its contact.
@@ -103,22 +113,36 @@ impl SelfCollisionModel {
                 names.push(t);
             }
         }
+        // own geometry first, then the mirrored twins (exact reflections, vertex numbering kept)
+        let mut built: std::collections::BTreeMap<String, (Vec<LinkCapsule>, Vec<HullPart>)> = Default::default();
+        let sources: Vec<(String, Option<String>)> = names
+            .iter()
+            .map(|name| {
+                // right links come from the left twin when it has geometry, left links from the
+                // right twin only when they have none
+                let source = twin(name).filter(|t| with_geometry.contains(t) && (name.starts_with("right_") || !with_geometry.contains(name)));
+                (name.clone(), source)
+            })
+            .collect();
+        for (name, source) in &sources {
+            if source.is_none() {
+                let centre_link = !name.starts_with("left_") && !name.starts_with("right_");
+                built.insert(name.clone(), (LinkCapsule::fit(model, meshes, name, slices, centre_link)?, HullPart::from_shapes(&meshes.shapes(name)?, centre_link, name)?));
+            }
+        }
+        for (name, source) in &sources {
+            if let Some(src) = source {
+                let link = model.link_id(name)?;
+                let (caps, parts) = built.get(src).expect("sources are built first");
+                let mirrored = (caps.iter().map(|c| c.mirrored_onto(link, name)).collect(), parts.iter().map(HullPart::mirrored).collect());
+                built.insert(name.clone(), mirrored);
+            }
+        }
         let mut capsules = Vec::new();
         let mut links = Vec::new();
         for name in &names {
             let link = model.link_id(name)?;
-            // right links are built from the left twin (mirrored) when it has geometry, left links
-            // from the right twin only when they have none
-            let source = twin(name).filter(|t| with_geometry.contains(t) && (name.starts_with("right_") || !with_geometry.contains(name)));
-            let left = source.as_ref();
-            let centre_link = !name.starts_with("left_") && !name.starts_with("right_");
-            let (fitted, parts): (Vec<LinkCapsule>, Vec<HullPart>) = match &left {
-                Some(l) => (
-                    LinkCapsule::fit(model, meshes, l, slices, false)?.iter().map(|c| c.mirrored_onto(link, name)).collect(),
-                    HullPart::from_shapes(&meshes.shapes(l)?, true, false, name)?,
-                ),
-                None => (LinkCapsule::fit(model, meshes, name, slices, centre_link)?, HullPart::from_shapes(&meshes.shapes(name)?, false, centre_link, name)?),
-            };
+            let (fitted, parts) = built.remove(name).expect("every name is built");
             if fitted.is_empty() || parts.is_empty() {
                 continue;
             }
@@ -142,7 +166,7 @@ impl SelfCollisionModel {
             }
         };
         let floor: Vec<usize> = (0..links.len()).filter(|&k| !in_foot(links[k].link)).collect();
-        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, skipped_pairs: Vec::new(), unreachable_pairs: 0 };
+        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, skipped_pairs: Vec::new(), candidates: Default::default(), unreachable_pairs: 0 };
         // clearances from the zero pose
         let zero = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
         let zero_centres = me.centres(&zero);
@@ -190,7 +214,13 @@ impl SelfCollisionModel {
                         continue;
                     }
                 }
-                me.pairs.push(LinkPair { a: i, b: j, clearance_m, guess: Cell::new(None), last: Cell::new(None) });
+                // a left–right pair is ordered by its side-free names, so the mirror image of the
+                // pair (A, B) is (mirror A, mirror B) and GJK sees mirrored inputs in the same roles
+                let bare = |n: &str| n.trim_start_matches("left_").trim_start_matches("right_").to_string();
+                let (ni, nj) = (&me.links[i].name, &me.links[j].name);
+                let opposite = (ni.starts_with("left_") && nj.starts_with("right_")) || (ni.starts_with("right_") && nj.starts_with("left_"));
+                let (a, b) = if opposite && bare(nj) < bare(ni) { (j, i) } else { (i, j) };
+                me.pairs.push(LinkPair { a, b, clearance_m, guess: Cell::new(None), last: Cell::new(None) });
             }
         }
         Ok(me)
@@ -199,6 +229,24 @@ impl SelfCollisionModel {
     /// World positions of the links' bounding-sphere centres.
     fn centres(&self, poses: &[Isometry3<f64>]) -> Vec<Point3<f64>> {
         self.links.iter().map(|g| poses[g.link] * Point3::from(g.centre)).collect()
+    }
+
+    /// Restricts the following queries to the pairs whose bounding spheres are within `reach_m`
+    /// of each other (plus their clearance) at these poses: one solve moves no link farther.
+    pub fn prepare(&self, poses: &[Isometry3<f64>], reach_m: f64) {
+        let centres = self.centres(poses);
+        let near: Vec<usize> = (0..self.pairs.len())
+            .filter(|&k| {
+                let p = &self.pairs[k];
+                (centres[p.a] - centres[p.b]).norm() - self.links[p.a].radius_m - self.links[p.b].radius_m < p.clearance_m + self.band_m + reach_m
+            })
+            .collect();
+        *self.candidates.borrow_mut() = Some(near);
+    }
+
+    /// Back to checking every pair.
+    pub fn release(&self) {
+        *self.candidates.borrow_mut() = None;
     }
 
     /// Number of checked link pairs.
@@ -244,7 +292,16 @@ impl SelfCollisionModel {
     /// lower than margin + `extra`.
     fn near(&self, poses: &[Isometry3<f64>], extra: f64, mut f: impl FnMut(Near)) {
         let centres = self.centres(poses);
-        for pair in &self.pairs {
+        let candidates = self.candidates.borrow();
+        let all: Vec<usize>;
+        let indices: &[usize] = match candidates.as_ref() {
+            Some(c) => c,
+            None => {
+                all = (0..self.pairs.len()).collect();
+                &all
+            }
+        };
+        for pair in indices.iter().map(|&k| &self.pairs[k]) {
             if let Some(contact) = self.pair_contact(pair.a, pair.b, poses, &centres, pair.clearance_m + extra, &pair.guess, Some(&pair.last)) {
                 f(Near { a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
             }
@@ -269,26 +326,22 @@ impl SelfCollisionModel {
         }
     }
 
-    /// The pairs (and floor links) at or inside their clearance + `tol` at a pose: the active constraints.
-    pub fn active(&self, poses: &[Isometry3<f64>], tol: f64) -> Vec<(String, String)> {
-        let mut out = Vec::new();
-        self.near(poses, tol, |n| out.push((self.links[n.a].name.clone(), if n.a == n.b { "floor".into() } else { self.links[n.b].name.clone() })));
-        out
-    }
-
-    /// The deepest overlap at a pose (hull pairs and floor), or None when nothing is below `within`.
-    pub fn closest(&self, poses: &[Isometry3<f64>], within: f64) -> Option<ProxyGap> {
-        let mut best: Option<ProxyGap> = None;
-        self.near(poses, within - self.margin_m, |n| {
-            if n.contact.gap_m < within && best.as_ref().is_none_or(|b| n.contact.gap_m < b.gap_m) {
-                best = Some(ProxyGap {
-                    link_a: self.links[n.a].name.clone(),
-                    link_b: if n.a == n.b { "floor".into() } else { self.links[n.b].name.clone() },
-                    gap_m: n.contact.gap_m,
-                });
+    /// One pass over every pair at a pose: the total violation, the deepest overlap (gap < 0),
+    /// and the constraints at or inside their clearance + `active_tol` (link names).
+    pub fn summary(&self, poses: &[Isometry3<f64>], active_tol: f64) -> CollisionSummary {
+        let mut out = CollisionSummary { violation_m: 0.0, deepest: None, active: Vec::new() };
+        self.near(poses, active_tol.max(0.0), |n| {
+            let name_b = if n.a == n.b { "floor".to_string() } else { self.links[n.b].name.clone() };
+            let gap = n.contact.gap_m;
+            out.violation_m += (n.clearance_m - gap).max(0.0);
+            if gap < 0.0 && out.deepest.as_ref().is_none_or(|d| gap < d.gap_m) {
+                out.deepest = Some(ProxyGap { link_a: self.links[n.a].name.clone(), link_b: name_b.clone(), gap_m: gap });
+            }
+            if gap <= n.clearance_m + active_tol {
+                out.active.push((self.links[n.a].name.clone(), name_b));
             }
         });
-        best
+        out
     }
 }
 /// Closest points and gap (distance minus radii) of two capsules at the given link poses.
@@ -326,6 +379,7 @@ impl StepConstraints for SelfCollisionModel {
         });
     }
 
+    /// Σ max(0, clearance − gap) over pairs and floor links (m).
     fn violation(&self, poses: &[Isometry3<f64>]) -> f64 {
         let mut v = 0.0;
         self.near(poses, 0.0, |n| v += (n.clearance_m - n.contact.gap_m).max(0.0));
