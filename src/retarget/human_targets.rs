@@ -56,7 +56,8 @@ pub fn require(m: &HumanMotion, f: usize, j: BodyJoint) -> Result<Vector3<f64>, 
     m.canonical_position(f, j).ok_or(RetargetError::MissingJoint { joint: j.name() })
 }
 
-/// Intervals of `true` no shorter than `min_len`, after filling `false` gaps shorter than `min_len`.
+/// Intervals of `true` no shorter than `min_len` (2 for one the clip cuts at either end), after
+/// filling `false` gaps shorter than `min_len`.
 fn intervals(flags: &[bool], min_len: usize) -> Vec<(usize, usize)> {
     let mut f = flags.to_vec();
     // fill short gaps between contacts
@@ -82,7 +83,10 @@ fn intervals(flags: &[bool], min_len: usize) -> Vec<(usize, usize)> {
             while i < f.len() && f[i] {
                 i += 1;
             }
-            if i - start >= min_len {
+            // an interval the clip cuts (touching its first or last frame) may be shorter: the
+            // contact went on outside the clip; two frames still show the foot still
+            let cut = start == 0 || i == f.len();
+            if i - start >= min_len || (cut && i - start >= min_len.min(2)) {
                 out.push((start, i - 1));
             }
         } else {
@@ -124,10 +128,12 @@ impl HumanTargets {
             for f in 0..n {
                 let h = require(m, f, *heel)?;
                 let t = require(m, f, *toe)?;
-                let lower = if h.z <= t.z { *heel } else { *toe };
                 low[s][f] = h.z.min(t.z);
+                // the slower of heel and toe: a rolling stance foot (heel strike, push-off on the
+                // toe) always has one part of the sole still, though the other moves
                 let (a, b) = if f == 0 { (0, 1) } else { (f - 1, f) };
-                speed[s][f] = (require(m, b, lower)? - require(m, a, lower)?).norm() * m.fps;
+                let v = |j: BodyJoint| -> Result<f64, RetargetError> { Ok((require(m, b, j)? - require(m, a, j)?).norm() * m.fps) };
+                speed[s][f] = v(*heel)?.min(v(*toe)?);
                 mids[s].push((h + t) / 2.0);
                 let d = t - require(m, f, ankles[s])?;
                 let horiz = Vector3::new(d.x, d.y, 0.0);
@@ -180,5 +186,13 @@ mod tests {
         assert_eq!(intervals(&f("0110000111110"), 3), vec![(7, 11)]);
         assert_eq!(intervals(&f("0110011111000"), 3), vec![(1, 9)]);
         assert_eq!(intervals(&f("1111011110"), 3), vec![(0, 8)]);
+    }
+
+    #[test]
+    fn contacts_cut_by_the_clip_may_be_two_frames() {
+        let f = |s: &str| s.chars().map(|c| c == '1').collect::<Vec<_>>();
+        assert_eq!(intervals(&f("1100000011"), 3), vec![(0, 1), (8, 9)]);
+        assert_eq!(intervals(&f("1000000001"), 3), Vec::<(usize, usize)>::new());
+        assert_eq!(intervals(&f("0001100000"), 3), Vec::<(usize, usize)>::new());
     }
 }

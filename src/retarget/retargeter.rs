@@ -34,10 +34,11 @@ pub struct RetargetStats {
     /// Frames where some joint moves faster than its URDF velocity limit.
     pub velocity_limit_frames: Vec<usize>,
     /// Frames where some joint moves faster than `retarget.joint_speed_cap_rad_s`, and those of
-    /// them where no human limb segment turns that fast within ±1 frame (not demanded by the human).
+    /// them where no human limb segment turns that fast (in the world or relative to its parent)
+    /// within ±1 frame (not demanded by the human).
     pub speed_cap_frames: Vec<usize>,
     pub speed_cap_frames_not_demanded: Vec<usize>,
-    /// Frames where a human limb segment itself turns faster than the cap.
+    /// Frames where a human limb segment turns faster than the cap, in the world or relative to its parent.
     pub human_fast_frames: usize,
     /// Mean IK iterations per frame (both stages).
     pub mean_iterations: f64,
@@ -61,7 +62,7 @@ pub struct RetargetStats {
     /// Of which: reading the robot's meshes and fitting proxies (once per call), and the per-frame loop.
     pub setup_s: f64,
     pub per_frame_loop_s: f64,
-    /// The human's own foot sliding (mm/frame at the robot's scale): horizontal motion of the lower
+    /// The human's own foot sliding (mm/frame at the robot's scale): horizontal motion of the slower
     /// sole joint (heel or toe) between consecutive contact frames, the yardstick for the robot's.
     pub human_foot_sliding_mm_per_frame: crate::validate::MeanP95,
 }
@@ -326,7 +327,11 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // posture: the previous frame, pulled a little toward the standing pose (smooth, and the
         // redundant joints such as the wrists stay near neutral)
         let posture: Vec<f64> = posture_base.q.iter().zip(&q_stand).map(|(q, q0)| q + cfg.posture_to_standing * (q0 - q)).collect();
-        let o1 = solver.solve(model, &mut st, &stage1, &posture);
+        // the first frame starts from the standing pose, far from the human's: give it 10× the
+        // iterations, or the next frames would still be converging (joint-speed spikes)
+        let first_frame = IkSolver { max_iterations: 10 * cfg.iterations, ..solver.clone() };
+        let solver_f = if f == 0 { &first_frame } else { &solver };
+        let o1 = solver_f.solve(model, &mut st, &stage1, &posture);
         let err1 = task_errors(model, &st, &stage1, &mut poses);
         let mut both: Vec<IkTask> = stage1
             .iter()
@@ -336,7 +341,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve)
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         collision.prepare(&poses, 0.1);
-        let mut o2 = solver.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
+        let mut o2 = solver_f.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
         collision.release();
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut summary = collision.summary(&poses, 0.001);
@@ -406,21 +411,42 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         state = Some(st);
     }
     let loop_s = t_loop.elapsed().as_secs_f64();
-    // ---- joint speed against the cap, and whether the human itself demands it: the angular
-    // speed of the human's limb segments (thighs, shanks, feet, upper arms, forearms) is the
-    // rate its own joints turn at; a robot frame over the cap is "demanded" when a human
-    // segment turns faster than the cap within ±1 frame
-    let segments = [
-        (LeftHip, LeftKnee), (RightHip, RightKnee), (LeftKnee, LeftAnkle), (RightKnee, RightAnkle),
-        (LeftAnkle, LeftToe), (RightAnkle, RightToe), (LeftShoulder, LeftElbow), (RightShoulder, RightElbow),
-        (LeftElbow, LeftWrist), (RightElbow, RightWrist),
+    // ---- joint speed against the cap, and whether the human itself demands it. A robot frame
+    // over the cap is "demanded" when, within ±1 frame, a human limb segment (thigh, shank,
+    // foot, upper arm, forearm) turns faster than the cap either in the world (a pelvis spinning
+    // over a planted foot: the robot's planted foot cannot pivot, so its hip turns at that rate)
+    // or relative to its parent (the pelvis or torso frame for thighs and upper arms, the angle
+    // to the parent segment for the rest: a knee can bend at 12 rad/s while neither thigh nor
+    // shank turns at more than 6 in the world)
+    let chains: [(BodyJoint, BodyJoint, Option<(BodyJoint, BodyJoint)>, bool); 10] = [
+        (LeftHip, LeftKnee, None, false), (RightHip, RightKnee, None, false),
+        (LeftKnee, LeftAnkle, Some((LeftHip, LeftKnee)), false), (RightKnee, RightAnkle, Some((RightHip, RightKnee)), false),
+        (LeftAnkle, LeftToe, Some((LeftKnee, LeftAnkle)), false), (RightAnkle, RightToe, Some((RightKnee, RightAnkle)), false),
+        (LeftShoulder, LeftElbow, None, true), (RightShoulder, RightElbow, None, true),
+        (LeftElbow, LeftWrist, Some((LeftShoulder, LeftElbow)), true), (RightElbow, RightWrist, Some((RightShoulder, RightElbow)), true),
     ];
     let mut human_fast = vec![false; n];
     for f in 1..n {
-        for (a, b) in segments {
-            let d0 = require(human, f - 1, b)? - require(human, f - 1, a)?;
-            let d1 = require(human, f, b)? - require(human, f, a)?;
-            if d0.norm() > 1e-9 && d1.norm() > 1e-9 && d0.angle(&d1) * human.fps > cfg.joint_speed_cap_rad_s {
+        for &(a, b, parent, upper) in &chains {
+            let seg = |k: usize| -> Result<Vector3<f64>, RetargetError> { Ok(require(human, k, b)? - require(human, k, a)?) };
+            let (d0, d1) = (seg(f - 1)?, seg(f)?);
+            if d0.norm() < 1e-9 || d1.norm() < 1e-9 {
+                continue;
+            }
+            let world_rate = d0.angle(&d1) * human.fps;
+            let rate = match parent {
+                // the angle between the segment and its parent segment
+                Some((pa, pb)) => {
+                    let p = |k: usize| -> Result<Vector3<f64>, RetargetError> { Ok(require(human, k, pb)? - require(human, k, pa)?) };
+                    (d1.angle(&p(f)?) - d0.angle(&p(f - 1)?)).abs() * human.fps
+                }
+                // the segment's direction in the pelvis (legs) or torso (arms) frame
+                None => {
+                    let frame = |k: usize| if upper { targets.torso_rotation[k] } else { targets.pelvis_rotation[k] };
+                    (frame(f).inverse() * d1).angle(&(frame(f - 1).inverse() * d0)) * human.fps
+                }
+            };
+            if rate.max(world_rate) > cfg.joint_speed_cap_rad_s {
                 human_fast[f] = true;
             }
         }
@@ -450,10 +476,12 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             if !(targets.feet[side].in_contact[f] && targets.feet[side].in_contact[f - 1]) {
                 continue;
             }
-            let (h, t) = (require(human, f, *heel)?, require(human, f, *toe)?);
-            let lower = if h.z <= t.z { *heel } else { *toe };
-            let d = require(human, f, lower)? - require(human, f - 1, lower)?;
-            hs.push(s * (d.x * d.x + d.y * d.y).sqrt() * 1000.0);
+            // the slower of heel and toe, as contact detection uses (a rolling foot keeps one still)
+            let horizontal = |j: BodyJoint| -> Result<f64, RetargetError> {
+                let d = require(human, f, j)? - require(human, f - 1, j)?;
+                Ok((d.x * d.x + d.y * d.y).sqrt())
+            };
+            hs.push(s * horizontal(*heel)?.min(horizontal(*toe)?) * 1000.0);
         }
     }
     let human_sliding = crate::validate::MeanP95 { mean: crate::validate::mean(&hs), p95: crate::validate::percentile(&hs, 95.0) };
