@@ -114,8 +114,12 @@ fn evaluate(
     let cols = 6 + model.dof();
     let mut r = 0;
     let (mut pmax, mut rmax) = (0.0f64, 0.0f64);
+    let want_jacobian = jac.is_some();
+    let mut j6 = nalgebra::Matrix6xX::<f64>::zeros(if want_jacobian { cols } else { 0 });
     for t in tasks {
-        let j6 = jac.as_ref().map(|_| model.point_jacobian(poses, &state.world_from_root, t.link, &t.point_in_link));
+        if want_jacobian {
+            model.point_jacobian_into(poses, &state.world_from_root, t.link, &t.point_in_link, &mut j6);
+        }
         let p = poses[t.link] * nalgebra::Point3::from(t.point_in_link);
         let ep = t.target_in_world - p.coords;
         if t.position_weight > 0.0 {
@@ -127,7 +131,7 @@ fn evaluate(
             for k in 0..3 {
                 err[r + k] = w * e[k];
             }
-            if let (Some(j), Some(j6)) = (jac.as_deref_mut(), &j6) {
+            if let Some(j) = jac.as_deref_mut() {
                 for k in 0..3 {
                     for c in 0..cols {
                         j[(r + k, c)] = w * j6[(j6_row + k, c)];
@@ -249,6 +253,12 @@ impl IkSolver {
         let mut cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
         let mut iterations = 0;
         let mut cons = Vec::new();
+        // buffers reused by every iteration
+        let mut jtj = DMatrix::<f64>::zeros(cols, cols);
+        let mut jte = DVector::<f64>::zeros(cols);
+        let mut h = DMatrix::<f64>::zeros(cols, cols);
+        let mut g = DVector::<f64>::zeros(cols);
+        let mut nz: Vec<usize> = Vec::with_capacity(cols);
         while iterations < self.max_iterations && !(pmax < self.tolerance_m && rmax < self.tolerance_rad && violated == 0.0) {
             iterations += 1;
             cons.clear();
@@ -258,9 +268,8 @@ impl IkSolver {
             // active set: freeze joints at a limit whose step would leave the box
             // JᵀJ and Jᵀe over each row's non-zero columns only (a task touches the root and its
             // own chain: ≤ 16 of the 35 columns)
-            let mut jtj = DMatrix::<f64>::zeros(cols, cols);
-            let mut jte = DVector::<f64>::zeros(cols);
-            let mut nz: Vec<usize> = Vec::with_capacity(cols);
+            jtj.fill(0.0);
+            jte.fill(0.0);
             for r in 0..rows {
                 nz.clear();
                 nz.extend((0..cols).filter(|&c| jac[(r, c)] != 0.0));
@@ -276,8 +285,8 @@ impl IkSolver {
             let mut frozen = vec![false; n];
             let mut delta = DVector::<f64>::zeros(cols);
             for _pass in 0..4 {
-                let mut h = jtj.clone();
-                let mut g = jte.clone();
+                h.copy_from(&jtj);
+                g.copy_from(&jte);
                 for c in 0..cols {
                     h[(c, c)] += self.damping * self.damping;
                 }
@@ -293,7 +302,7 @@ impl IkSolver {
                         g[6 + k] = 0.0;
                     }
                 }
-                let Some(ch) = h.cholesky() else { break };
+                let Some(ch) = h.clone().cholesky() else { break };
                 delta = ch.solve(&g);
                 if !cons.is_empty() {
                     delta = constrained_step(&ch, &delta, &cons, &frozen);

@@ -78,6 +78,12 @@ pub struct SelfCollisionModel {
     pub unreachable_pairs: usize,
 }
 
+/// World positions at one pose: each link's bounding-sphere centre and each capsule's segment.
+struct WorldProxies {
+    centres: Vec<Point3<f64>>,
+    ends: Vec<(Vector3<f64>, Vector3<f64>)>,
+}
+
 /// What one pass over every pair found (`SelfCollisionModel::summary`).
 #[derive(Debug, Clone)]
 pub struct CollisionSummary {
@@ -169,7 +175,7 @@ impl SelfCollisionModel {
         let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, skipped_pairs: Vec::new(), candidates: Default::default(), unreachable_pairs: 0 };
         // clearances from the zero pose
         let zero = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
-        let zero_centres = me.centres(&zero);
+        let zero_world = me.world(&zero);
         for i in 0..if self_collision { me.links.len() } else { 0 } {
             for j in i + 1..me.links.len() {
                 let (li, lj) = (me.links[i].link, me.links[j].link);
@@ -177,7 +183,7 @@ impl SelfCollisionModel {
                 if model.links[li].parent == Some(lj) || model.links[lj].parent == Some(li) {
                     continue;
                 }
-                let rest = me.pair_contact(i, j, &zero, &zero_centres, 2.0 * margin_m, &guess, None).map(|c| c.gap_m);
+                let rest = me.pair_contact(i, j, &zero, &zero_world, 2.0 * margin_m, &guess, None).map(|c| c.gap_m);
                 let clearance_m = match rest {
                     Some(g) if g <= 0.0 => {
                         me.skipped_pairs.push((me.links[i].name.clone(), me.links[j].name.clone()));
@@ -204,8 +210,8 @@ impl SelfCollisionModel {
                             rest_k /= steps;
                         }
                         model.forward_kinematics_into(&Isometry3::translation(0.0, 0.0, 1.0), &q, &mut poses)?;
-                        let centres = me.centres(&poses);
-                        if let Some(c) = me.pair_contact(i, j, &poses, &centres, 2.0 * margin_m, &guess, None) {
+                        let world = me.world(&poses);
+                        if let Some(c) = me.pair_contact(i, j, &poses, &world, 2.0 * margin_m, &guess, None) {
                             closest = closest.min(c.gap_m);
                         }
                     }
@@ -226,15 +232,15 @@ impl SelfCollisionModel {
         Ok(me)
     }
 
-    /// World positions of the links' bounding-sphere centres.
-    fn centres(&self, poses: &[Isometry3<f64>]) -> Vec<Point3<f64>> {
-        self.links.iter().map(|g| poses[g.link] * Point3::from(g.centre)).collect()
+    /// World positions of the links' bounding-sphere centres and the capsules' segments.
+    fn world(&self, poses: &[Isometry3<f64>]) -> WorldProxies {
+        WorldProxies { centres: self.links.iter().map(|g| poses[g.link] * Point3::from(g.centre)).collect(), ends: self.capsules.iter().map(|c| c.world(poses)).collect() }
     }
 
     /// Restricts the following queries to the pairs whose bounding spheres are within `reach_m`
     /// of each other (plus their clearance) at these poses: one solve moves no link farther.
     pub fn prepare(&self, poses: &[Isometry3<f64>], reach_m: f64) {
-        let centres = self.centres(poses);
+        let centres = self.world(poses).centres;
         let near: Vec<usize> = (0..self.pairs.len())
             .filter(|&k| {
                 let p = &self.pairs[k];
@@ -255,10 +261,10 @@ impl SelfCollisionModel {
     }
 
     /// The closest contact of two links' parts, if any is nearer than `within` (after the broad phases).
-    fn pair_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], centres: &[Point3<f64>], within: f64, guess: &Cell<Option<Vector>>, last: Option<&Cell<Option<(f64, Isometry3<f64>)>>>) -> Option<PartContact> {
+    fn pair_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], w: &WorldProxies, within: f64, guess: &Cell<Option<Vector>>, last: Option<&Cell<Option<(f64, Isometry3<f64>)>>>) -> Option<PartContact> {
         let (ga, gb) = (&self.links[i], &self.links[j]);
         let (ta, tb) = (&poses[ga.link], &poses[gb.link]);
-        if (centres[i] - centres[j]).norm() - ga.radius_m - gb.radius_m >= within {
+        if (w.centres[i] - w.centres[j]).norm() - ga.radius_m - gb.radius_m >= within {
             return None;
         }
         let a_from_b = ta.inverse() * tb;
@@ -268,7 +274,13 @@ impl SelfCollisionModel {
                 return None;
             }
         }
-        let caps_near = ga.capsules.clone().any(|x| gb.capsules.clone().any(|y| capsule_gap(&self.capsules[x], &self.capsules[y], poses).2 < within));
+        let caps_near = ga.capsules.clone().any(|x| {
+            gb.capsules.clone().any(|y| {
+                let ((a0, a1), (b0, b1)) = (&w.ends[x], &w.ends[y]);
+                let (p, q) = closest_points(a0, a1, b0, b1);
+                (p - q).norm() - self.capsules[x].radius_m - self.capsules[y].radius_m < within
+            })
+        });
         if !caps_near {
             return None;
         }
@@ -291,7 +303,7 @@ impl SelfCollisionModel {
     /// Calls `f` for every checked pair closer than its clearance + `extra`, and every floor link
     /// lower than margin + `extra`.
     fn near(&self, poses: &[Isometry3<f64>], extra: f64, mut f: impl FnMut(Near)) {
-        let centres = self.centres(poses);
+        let w = self.world(poses);
         let candidates = self.candidates.borrow();
         let all: Vec<usize>;
         let indices: &[usize] = match candidates.as_ref() {
@@ -302,7 +314,7 @@ impl SelfCollisionModel {
             }
         };
         for pair in indices.iter().map(|&k| &self.pairs[k]) {
-            if let Some(contact) = self.pair_contact(pair.a, pair.b, poses, &centres, pair.clearance_m + extra, &pair.guess, Some(&pair.last)) {
+            if let Some(contact) = self.pair_contact(pair.a, pair.b, poses, &w, pair.clearance_m + extra, &pair.guess, Some(&pair.last)) {
                 f(Near { a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
             }
         }
@@ -310,7 +322,7 @@ impl SelfCollisionModel {
             let g = &self.links[l];
             // the capsules contain the hulls: skip the hull scan when every capsule is high enough
             let low_capsule = g.capsules.clone().map(|c| {
-                let (a0, a1) = self.capsules[c].world(poses);
+                let (a0, a1) = &w.ends[c];
                 a0.z.min(a1.z) - self.capsules[c].radius_m
             });
             if low_capsule.fold(f64::INFINITY, f64::min) >= self.margin_m + extra {
@@ -344,15 +356,6 @@ impl SelfCollisionModel {
         out
     }
 }
-/// Closest points and gap (distance minus radii) of two capsules at the given link poses.
-fn capsule_gap(a: &LinkCapsule, b: &LinkCapsule, poses: &[Isometry3<f64>]) -> (Vector3<f64>, Vector3<f64>, f64) {
-    let (a0, a1) = a.world(poses);
-    let (b0, b1) = b.world(poses);
-    let (p, q) = closest_points(&a0, &a1, &b0, &b1);
-    let d = (p - q).norm();
-    (p, q, d - a.radius_m - b.radius_m)
-}
-
 impl StepConstraints for SelfCollisionModel {
     fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>) {
         let cols = 6 + model.dof();

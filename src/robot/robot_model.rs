@@ -193,8 +193,22 @@ impl RobotModel {
         link: LinkId,
         point_in_link: &Vector3<f64>,
     ) -> Matrix6xX<f64> {
-        let n = self.joints.len();
-        let mut jac = Matrix6xX::zeros(6 + n);
+        let mut jac = Matrix6xX::zeros(6 + self.joints.len());
+        self.point_jacobian_into(world_from_link, world_from_root, link, point_in_link, &mut jac);
+        jac
+    }
+
+    /// [`point_jacobian`](Self::point_jacobian) into a 6 × (6 + dof) buffer (overwritten), so a
+    /// solver can reuse one allocation.
+    pub fn point_jacobian_into(
+        &self,
+        world_from_link: &[Isometry3<f64>],
+        world_from_root: &Isometry3<f64>,
+        link: LinkId,
+        point_in_link: &Vector3<f64>,
+        jac: &mut Matrix6xX<f64>,
+    ) {
+        jac.fill(0.0);
         let point_in_world = world_from_link[link] * nalgebra::Point3::from(*point_in_link);
         let r = point_in_world.coords - world_from_root.translation.vector;
         for k in 0..3 {
@@ -223,7 +237,6 @@ impl RobotModel {
             }
             current = l.parent;
         }
-        jac
     }
 
     /// Joint limits as vectors in joint order (lower, upper).
