@@ -48,9 +48,9 @@ pub struct RetargetStats {
     pub collision_pairs_checked: usize,
     /// Frames whose stage-2 solve ended with constraints violated by over margin/4 in all (m) and
     /// got 4× the iterations.
-    pub repaired_frames: usize,
+    pub repaired_frames: Vec<usize>,
     /// Of those, frames still overlapping that were solved again from the previous frame's joints.
-    pub restarted_frames: usize,
+    pub restarted_frames: Vec<usize>,
     pub proxy_collision_frames: Vec<usize>,
     pub deepest_proxy_collision: Option<super::ProxyGap>,
     /// Frames in which each collision constraint is active at the end of the solve (within 1 mm
@@ -266,8 +266,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let mut proxy_collision_frames = Vec::new();
     let mut closest: Option<super::ProxyGap> = None;
     let mut active_constraints = std::collections::BTreeMap::new();
-    let mut repaired_frames = 0usize;
-    let mut restarted_frames = 0usize;
+    let mut repaired_frames = Vec::new();
+    let mut restarted_frames = Vec::new();
     let mut poses = vec![Isometry3::identity(); model.links.len()];
     for f in 0..n {
         let hip_centre = (require(human, f, LeftHip)? + require(human, f, RightHip)?) / 2.0;
@@ -351,7 +351,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             let repair = IkSolver { max_iterations: 4 * cfg.iterations, ..solver.clone() };
             let first = repair.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
             o2.iterations += first.iterations;
-            repaired_frames += 1;
+            repaired_frames.push(f);
             model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
             summary = collision.summary(&poses, 0.001);
             if summary.deepest.is_some() {
@@ -368,7 +368,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                 if depth(&second) < depth(&summary) {
                     st = again;
                     summary = second;
-                    restarted_frames += 1;
+                    restarted_frames.push(f);
                 }
                 model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
             }
