@@ -36,8 +36,7 @@ pub struct RetargetSection {
     /// A human foot is in contact when its lower sole joint (heel or toe) is within this of the
     /// human's floor level (m; default 0.03) …
     pub contact_height_m: f64,
-    /// … and the slower of its heel and toe moves slower than this (m/s; default 0.4: a rolling
-    /// stance foot keeps one of them under 0.1 m/s, swing feet move > 1).
+    /// … and moves slower than this (m/s; default 0.4: stance feet move < 0.1, swing feet > 1).
     pub contact_speed_m_per_s: f64,
     /// Contacts shorter than this are dropped (frames; default 3 at 30 fps = 0.1 s).
     pub min_contact_frames: usize,

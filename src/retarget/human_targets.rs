@@ -128,12 +128,14 @@ impl HumanTargets {
             for f in 0..n {
                 let h = require(m, f, *heel)?;
                 let t = require(m, f, *toe)?;
+                // the lower of heel and toe: the robot's foot is planted flat, so a contact is the
+                // foot's low point standing still (the slower of the two would also count a
+                // push-off rolling over the toe, which a flat robot foot cannot follow: tracking
+                // in physics fails at the lift-off)
+                let lower = if h.z <= t.z { *heel } else { *toe };
                 low[s][f] = h.z.min(t.z);
-                // the slower of heel and toe: a rolling stance foot (heel strike, push-off on the
-                // toe) always has one part of the sole still, though the other moves
                 let (a, b) = if f == 0 { (0, 1) } else { (f - 1, f) };
-                let v = |j: BodyJoint| -> Result<f64, RetargetError> { Ok((require(m, b, j)? - require(m, a, j)?).norm() * m.fps) };
-                speed[s][f] = v(*heel)?.min(v(*toe)?);
+                speed[s][f] = (require(m, b, lower)? - require(m, a, lower)?).norm() * m.fps;
                 mids[s].push((h + t) / 2.0);
                 let d = t - require(m, f, ankles[s])?;
                 let horiz = Vector3::new(d.x, d.y, 0.0);

@@ -62,7 +62,7 @@ pub struct RetargetStats {
     /// Of which: reading the robot's meshes and fitting proxies (once per call), and the per-frame loop.
     pub setup_s: f64,
     pub per_frame_loop_s: f64,
-    /// The human's own foot sliding (mm/frame at the robot's scale): horizontal motion of the slower
+    /// The human's own foot sliding (mm/frame at the robot's scale): horizontal motion of the lower
     /// sole joint (heel or toe) between consecutive contact frames, the yardstick for the robot's.
     pub human_foot_sliding_mm_per_frame: crate::validate::MeanP95,
 }
@@ -476,12 +476,11 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             if !(targets.feet[side].in_contact[f] && targets.feet[side].in_contact[f - 1]) {
                 continue;
             }
-            // the slower of heel and toe, as contact detection uses (a rolling foot keeps one still)
-            let horizontal = |j: BodyJoint| -> Result<f64, RetargetError> {
-                let d = require(human, f, j)? - require(human, f - 1, j)?;
-                Ok((d.x * d.x + d.y * d.y).sqrt())
-            };
-            hs.push(s * horizontal(*heel)?.min(horizontal(*toe)?) * 1000.0);
+            // the lower of heel and toe, as contact detection uses
+            let (h, t) = (require(human, f, *heel)?, require(human, f, *toe)?);
+            let lower = if h.z <= t.z { *heel } else { *toe };
+            let d = require(human, f, lower)? - require(human, f - 1, lower)?;
+            hs.push(s * (d.x * d.x + d.y * d.y).sqrt() * 1000.0);
         }
     }
     let human_sliding = crate::validate::MeanP95 { mean: crate::validate::mean(&hs), p95: crate::validate::percentile(&hs, 95.0) };
