@@ -175,26 +175,22 @@ impl HullPart {
     /// Parts of one link from its collision elements; `symmetric` adds the mirror image (y → −y)
     /// of every element (centre links get a mirror-symmetric bound).
     pub fn from_shapes(shapes: &[CollisionShape], symmetric: bool, link: &str) -> Result<Vec<HullPart>, RetargetError> {
-        let m = |v: &Vector3<f64>| *v;
         let flip = |v: &Vector3<f64>| Vector3::new(v.x, -v.y, v.z);
         let mut out = Vec::new();
         let mut points: Vec<Vector3<f64>> = Vec::new();
-        let round = |a: Vector3<f64>, b: Vector3<f64>, r: f64, out: &mut Vec<HullPart>| out.push(Self::round(a, b, r));
         for s in shapes {
-            match s {
-                CollisionShape::Points(p) => points.extend(p.iter().map(m)),
-                CollisionShape::Sphere { centre, radius_m } => {
-                    round(m(centre), m(centre), *radius_m, &mut out);
-                    if symmetric && centre.y.abs() > 1e-9 {
-                        round(flip(centre), flip(centre), *radius_m, &mut out);
-                    }
+            // spheres are cylinders of zero length
+            let (a, b, r) = match s {
+                CollisionShape::Points(p) => {
+                    points.extend(p);
+                    continue;
                 }
-                CollisionShape::Cylinder { a, b, radius_m } => {
-                    round(m(a), m(b), *radius_m, &mut out);
-                    if symmetric && (a.y.abs() > 1e-9 || b.y.abs() > 1e-9) {
-                        round(flip(a), flip(b), *radius_m, &mut out);
-                    }
-                }
+                CollisionShape::Sphere { centre, radius_m } => (*centre, *centre, *radius_m),
+                CollisionShape::Cylinder { a, b, radius_m } => (*a, *b, *radius_m),
+            };
+            out.push(Self::round(a, b, r));
+            if symmetric && (a.y.abs() > 1e-9 || b.y.abs() > 1e-9) {
+                out.push(Self::round(flip(&a), flip(&b), r));
             }
         }
         if symmetric {

@@ -255,6 +255,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let setup_s = t0.elapsed().as_secs_f64();
     let t_loop = Instant::now();
     let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, min_relative_gain: cfg.min_relative_gain, ..IkSolver::default() };
+    let first_frame = IkSolver { max_iterations: 10 * cfg.iterations, ..solver.clone() };
+    let repair = IkSolver { max_iterations: 4 * cfg.iterations, ..solver.clone() };
     let q_stand = robot.standing_q()?;
     let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
     let mut state: Option<IkState> = None;
@@ -329,7 +331,6 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         let posture: Vec<f64> = posture_base.q.iter().zip(&q_stand).map(|(q, q0)| q + cfg.posture_to_standing * (q0 - q)).collect();
         // the first frame starts from the standing pose, far from the human's: give it 10× the
         // iterations, or the next frames would still be converging (joint-speed spikes)
-        let first_frame = IkSolver { max_iterations: 10 * cfg.iterations, ..solver.clone() };
         let solver_f = if f == 0 { &first_frame } else { &solver };
         let o1 = solver_f.solve(model, &mut st, &stage1, &posture);
         let err1 = task_errors(model, &st, &stage1, &mut poses);
@@ -348,7 +349,6 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         if summary.violation_m > cfg.collision_margin_m / 4.0 {
             // a constraint clearly violated when the iterations ran out: keep iterating, over
             // every pair, with 4× the iterations
-            let repair = IkSolver { max_iterations: 4 * cfg.iterations, ..solver.clone() };
             let first = repair.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
             o2.iterations += first.iterations;
             repaired_frames.push(f);

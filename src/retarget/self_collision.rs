@@ -1,11 +1,12 @@
 //! Self-collision and floor constraints for the IK, on the links' convex hulls.
 //!
-//! Every pair of links with collision geometry keeps a clearance between their hulls (`link_hull.rs`): `margin_m`, or half their gap in the zero pose when that is smaller
-//! (the G1's shoulder and torso hulls are 8 mm apart at rest); parent–child pairs (MuJoCo's
-//! rule) and pairs already overlapping in the zero pose (neighbours, which no motion separates;
-//! the validator's rule) are skipped, and so are pairs moved by ≤ 3 joints that can never
-//! overlap deeper than `tolerated_overlap_m` within those joints' limits. Every link outside the feet's subtrees keeps its lowest point
-//! `margin_m` above z = 0.
+//! Every pair of links with collision geometry keeps a clearance between their hulls
+//! (`link_hull.rs`): `margin_m`, or half their gap in the zero pose when that is smaller (the
+//! G1's shoulder and torso hulls are 8 mm apart at rest). Skipped: parent–child pairs (MuJoCo's
+//! rule), pairs already overlapping in the zero pose (neighbours, which no motion separates; the
+//! validator's rule), and pairs moved by ≤ 3 joints that never overlap deeper than
+//! `tolerated_overlap_m` over a sweep of those joints' ranges. Every link outside the feet's
+//! subtrees keeps its lowest point `margin_m` above z = 0.
 //! Bounding capsules of each link (`collision_proxy.rs`) and a bounding sphere are the broad
 //! phases that skip the hull query for pairs that are far apart.
 //!
@@ -64,18 +65,12 @@ pub struct SelfCollisionModel {
     pairs: Vec<LinkPair>,
     floor: Vec<usize>,
     /// Clearance kept between hulls and above the floor (m).
-    pub margin_m: f64,
+    margin_m: f64,
     /// Pairs closer than clearance + band are linearised into constraints (m): the step then
     /// cannot jump through a pair that is still apart.
-    pub band_m: f64,
-    /// Pairs skipped as neighbours (overlapping in the zero pose), for the report.
-    pub skipped_pairs: Vec<(String, String)>,
+    band_m: f64,
     /// When set (by `prepare`), the pair indices the queries look at.
     candidates: std::cell::RefCell<Option<Vec<usize>>>,
-    /// Pairs moved relative to each other by ≤ 3 joints whose deepest overlap over those joints'
-    /// whole range (a 33-, 17- or 7-step sweep per joint) is shallower than the tolerated overlap:
-    /// never checked.
-    pub unreachable_pairs: usize,
 }
 
 /// World positions at one pose: each link's bounding-sphere centre and each capsule's segment.
@@ -172,23 +167,18 @@ impl SelfCollisionModel {
             }
         };
         let floor: Vec<usize> = (0..links.len()).filter(|&k| !in_foot(links[k].link)).collect();
-        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, skipped_pairs: Vec::new(), candidates: Default::default(), unreachable_pairs: 0 };
+        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, candidates: Default::default() };
         // clearances from the zero pose
         let zero = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
-        let zero_world = me.world(&zero);
         for i in 0..if self_collision { me.links.len() } else { 0 } {
             for j in i + 1..me.links.len() {
                 let (li, lj) = (me.links[i].link, me.links[j].link);
-                let guess = Cell::new(None);
                 if model.links[li].parent == Some(lj) || model.links[lj].parent == Some(li) {
                     continue;
                 }
-                let rest = me.pair_contact(i, j, &zero, &zero_world, 2.0 * margin_m, &guess, None).map(|c| c.gap_m);
-                let clearance_m = match rest {
-                    Some(g) if g <= 0.0 => {
-                        me.skipped_pairs.push((me.links[i].name.clone(), me.links[j].name.clone()));
-                        continue;
-                    }
+                let guess = Cell::new(None);
+                let clearance_m = match me.hull_contact(i, j, &zero, 2.0 * margin_m, &guess).map(|c| c.gap_m) {
+                    Some(g) if g <= 0.0 => continue,
                     Some(g) => margin_m.min(g / 2.0),
                     None => margin_m,
                 };
@@ -210,13 +200,11 @@ impl SelfCollisionModel {
                             rest_k /= steps;
                         }
                         model.forward_kinematics_into(&Isometry3::translation(0.0, 0.0, 1.0), &q, &mut poses)?;
-                        let world = me.world(&poses);
-                        if let Some(c) = me.pair_contact(i, j, &poses, &world, 2.0 * margin_m, &guess, None) {
+                        if let Some(c) = me.hull_contact(i, j, &poses, 2.0 * margin_m, &guess) {
                             closest = closest.min(c.gap_m);
                         }
                     }
                     if closest > -tolerated_overlap_m {
-                        me.unreachable_pairs += 1;
                         continue;
                     }
                 }
@@ -260,15 +248,33 @@ impl SelfCollisionModel {
         self.pairs.len()
     }
 
-    /// The closest contact of two links' parts, if any is nearer than `within` (after the broad phases).
-    fn pair_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], w: &WorldProxies, within: f64, guess: &Cell<Option<Vector>>, last: Option<&Cell<Option<(f64, Isometry3<f64>)>>>) -> Option<PartContact> {
+    /// The closest contact of two links' hull parts, if any is nearer than `within` (no broad phase).
+    fn hull_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], within: f64, guess: &Cell<Option<Vector>>) -> Option<PartContact> {
         let (ga, gb) = (&self.links[i], &self.links[j]);
         let (ta, tb) = (&poses[ga.link], &poses[gb.link]);
+        let mut best: Option<PartContact> = None;
+        for pa in &ga.parts {
+            for pb in &gb.parts {
+                if let Some(c) = pa.contact(ta, pb, tb, within, guess) {
+                    if c.gap_m < within && best.is_none_or(|b| c.gap_m < b.gap_m) {
+                        best = Some(c);
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// A checked pair's closest contact, if nearer than `within`: the broad phases (bounding
+    /// spheres, the motion bound since the last query, capsules), then the hulls.
+    fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &WorldProxies, within: f64) -> Option<PartContact> {
+        let (i, j) = (pair.a, pair.b);
+        let (ga, gb) = (&self.links[i], &self.links[j]);
         if (w.centres[i] - w.centres[j]).norm() - ga.radius_m - gb.radius_m >= within {
             return None;
         }
-        let a_from_b = ta.inverse() * tb;
-        if let Some((bound, then)) = last.and_then(|c| c.get()) {
+        let a_from_b = poses[ga.link].inverse() * poses[gb.link];
+        if let Some((bound, then)) = pair.last.get() {
             let moved = (a_from_b.translation.vector - then.translation.vector).norm() + (a_from_b.rotation * then.rotation.inverse()).angle() * gb.reach_m;
             if bound - moved >= within {
                 return None;
@@ -284,19 +290,8 @@ impl SelfCollisionModel {
         if !caps_near {
             return None;
         }
-        let mut best: Option<PartContact> = None;
-        for pa in &ga.parts {
-            for pb in &gb.parts {
-                if let Some(c) = pa.contact(ta, pb, tb, within, guess) {
-                    if c.gap_m < within && best.is_none_or(|b| c.gap_m < b.gap_m) {
-                        best = Some(c);
-                    }
-                }
-            }
-        }
-        if let Some(cell) = last {
-            cell.set(Some((best.map_or(within, |b| b.gap_m), a_from_b)));
-        }
+        let best = self.hull_contact(i, j, poses, within, &pair.guess);
+        pair.last.set(Some((best.map_or(within, |b| b.gap_m), a_from_b)));
         best
     }
 
@@ -304,19 +299,14 @@ impl SelfCollisionModel {
     /// lower than margin + `extra`.
     fn near(&self, poses: &[Isometry3<f64>], extra: f64, mut f: impl FnMut(Near)) {
         let w = self.world(poses);
-        let candidates = self.candidates.borrow();
-        let all: Vec<usize>;
-        let indices: &[usize] = match candidates.as_ref() {
-            Some(c) => c,
-            None => {
-                all = (0..self.pairs.len()).collect();
-                &all
-            }
-        };
-        for pair in indices.iter().map(|&k| &self.pairs[k]) {
-            if let Some(contact) = self.pair_contact(pair.a, pair.b, poses, &w, pair.clearance_m + extra, &pair.guess, Some(&pair.last)) {
+        let mut visit = |pair: &LinkPair| {
+            if let Some(contact) = self.pair_contact(pair, poses, &w, pair.clearance_m + extra) {
                 f(Near { a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
             }
+        };
+        match self.candidates.borrow().as_deref() {
+            Some(chosen) => chosen.iter().for_each(|&k| visit(&self.pairs[k])),
+            None => self.pairs.iter().for_each(visit),
         }
         for &l in &self.floor {
             let g = &self.links[l];
