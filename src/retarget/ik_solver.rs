@@ -87,11 +87,14 @@ pub struct IkSolver {
     /// ρ of the merit's l1 constraint penalty (1/m; default 1e5: well above any multiplier the
     /// task weights produce, so a step that trades violation for task error is never accepted).
     pub constraint_penalty: f64,
+    /// Total constraint violation that counts as satisfied (m; default 1e-4: 5 % of the 2 mm
+    /// clearance, above the hull distances' 15 µm warm-start error).
+    pub violation_tolerance_m: f64,
 }
 
 impl Default for IkSolver {
     fn default() -> Self {
-        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4, min_step: 1e-6, min_relative_gain: 1e-10, constraint_penalty: 1e5 }
+        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4, min_step: 1e-6, min_relative_gain: 1e-10, constraint_penalty: 1e5, violation_tolerance_m: 1e-4 }
     }
 }
 
@@ -259,7 +262,7 @@ impl IkSolver {
         let mut h = DMatrix::<f64>::zeros(cols, cols);
         let mut g = DVector::<f64>::zeros(cols);
         let mut nz: Vec<usize> = Vec::with_capacity(cols);
-        while iterations < self.max_iterations && !(pmax < self.tolerance_m && rmax < self.tolerance_rad && violated == 0.0) {
+        while iterations < self.max_iterations && !(pmax < self.tolerance_m && rmax < self.tolerance_rad && violated <= self.violation_tolerance_m) {
             iterations += 1;
             cons.clear();
             if let Some(c) = constraints {
@@ -341,7 +344,7 @@ impl IkSolver {
             (pmax, rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
             violated = v;
             // a violated constraint keeps the iteration going as long as steps are accepted
-            if moved < self.min_step || (relative_gain < self.min_relative_gain && violated == 0.0) {
+            if moved < self.min_step || (relative_gain < self.min_relative_gain && violated <= self.violation_tolerance_m) {
                 break;
             }
         }

@@ -11,10 +11,10 @@
 use std::cell::Cell;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use rapier3d::parry::math::{Pose, Rot3, Vector};
-use rapier3d::parry::query::details::contact_support_map_support_map_with_params;
-use rapier3d::parry::query::gjk::{GJKResult, VoronoiSimplex};
-use rapier3d::parry::shape::{Ball, ConvexPolyhedron, Cylinder, SupportMap};
+use parry3d_f64::math::{Pose, Rot3, Vector};
+use parry3d_f64::query::details::contact_support_map_support_map_with_params;
+use parry3d_f64::query::gjk::{GJKResult, VoronoiSimplex};
+use parry3d_f64::shape::{Ball, ConvexPolyhedron, Cylinder, SupportMap};
 
 use super::RetargetError;
 use crate::robot::CollisionShape;
@@ -27,7 +27,7 @@ fn cell_of(d: Vector) -> usize {
     let (ax, ay, az) = (d.x.abs(), d.y.abs(), d.z.abs());
     let (axis, m, u, v) = if ax >= ay && ax >= az { (0, ax, d.y, d.z) } else if ay >= az { (1, ay, d.x, d.z) } else { (2, az, d.x, d.y) };
     let negative = [d.x, d.y, d.z][axis] < 0.0;
-    let index = |c: f32| ((((c / m.max(f32::MIN_POSITIVE)) + 1.0) * 0.5 * CELLS as f32) as usize).min(CELLS - 1);
+    let index = |c: f64| ((((c / m.max(f64::MIN_POSITIVE)) + 1.0) * 0.5 * CELLS as f64) as usize).min(CELLS - 1);
     ((axis * 2 + negative as usize) * CELLS + index(u)) * CELLS + index(v)
 }
 
@@ -35,7 +35,7 @@ fn cell_of(d: Vector) -> usize {
 fn cell_direction(cell: usize) -> Vector {
     let (face, rest) = (cell / (CELLS * CELLS), cell % (CELLS * CELLS));
     let (axis, sign) = (face / 2, if face % 2 == 1 { -1.0 } else { 1.0 });
-    let centre = |i: usize| (i as f32 + 0.5) / CELLS as f32 * 2.0 - 1.0;
+    let centre = |i: usize| (i as f64 + 0.5) / CELLS as f64 * 2.0 - 1.0;
     let (u, v) = (centre(rest / CELLS), centre(rest % CELLS));
     match axis {
         0 => Vector::new(sign, u, v),
@@ -148,7 +148,7 @@ impl PartShape {
 fn pose(iso: &Isometry3<f64>) -> Pose {
     let t = iso.translation.vector;
     let q = iso.rotation;
-    Pose::from_parts(Vector::new(t.x as f32, t.y as f32, t.z as f32), Rot3::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32))
+    Pose::from_parts(Vector::new(t.x, t.y, t.z), Rot3::from_xyzw(q.i, q.j, q.k, q.w))
 }
 
 /// One convex part of a link: its shape and its pose in the link frame.
@@ -198,7 +198,7 @@ impl HullPart {
             points.extend(mirrored);
         }
         if points.len() >= 4 {
-            let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p.x as f32, p.y as f32, p.z as f32)).collect();
+            let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();
             let hull = ConvexPolyhedron::from_convex_hull(&pts).ok_or_else(|| RetargetError::Input {
                 reason: format!("link '{link}': its collision mesh ({} vertices) has no convex hull; fix: check the mesh file", points.len()),
             })?;
@@ -211,11 +211,11 @@ impl HullPart {
     fn round(a: Vector3<f64>, b: Vector3<f64>, r: f64) -> HullPart {
         let axis = b - a;
         if axis.norm() < 1e-9 {
-            return HullPart { link_from_part: Isometry3::translation(a.x, a.y, a.z), shape: PartShape::Ball(Ball::new(r as f32)), round: Some((a, a, r)) };
+            return HullPart { link_from_part: Isometry3::translation(a.x, a.y, a.z), shape: PartShape::Ball(Ball::new(r)), round: Some((a, a, r)) };
         }
         // parry cylinders run along their local y
         let rot = UnitQuaternion::rotation_between(&Vector3::y(), &axis).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
-        HullPart { link_from_part: Isometry3::from_parts(Translation3::from((a + b) / 2.0), rot), shape: PartShape::Cylinder(Cylinder::new((axis.norm() / 2.0) as f32, r as f32)), round: Some((a, b, r)) }
+        HullPart { link_from_part: Isometry3::from_parts(Translation3::from((a + b) / 2.0), rot), shape: PartShape::Cylinder(Cylinder::new(axis.norm() / 2.0, r)), round: Some((a, b, r)) }
     }
 
     /// The part reflected y → −y in the link frame (a right link from its left twin).
@@ -237,7 +237,7 @@ impl HullPart {
         let wb = world_from_other * other.link_from_part;
         let pos12 = pose(&(wa.inverse() * wb));
         let mut simplex = VoronoiSimplex::new();
-        let result = contact_support_map_support_map_with_params(&pos12, self.shape.support_map(), other.shape.support_map(), within as f32, &mut simplex, guess.get());
+        let result = contact_support_map_support_map_with_params(&pos12, self.shape.support_map(), other.shape.support_map(), within, &mut simplex, guess.get());
         let v = |x: Vector| Vector3::new(x.x as f64, x.y as f64, x.z as f64);
         match result {
             GJKResult::ClosestPoints(p1, p2_in_1, n1) => {
@@ -267,9 +267,93 @@ impl HullPart {
             None => {
                 let PartShape::Hull(h) = &self.shape else { unreachable!("hull parts have no round data") };
                 let down = world_from_link.rotation.inverse() * -Vector3::z();
-                let p = h.points[h.climb(Vector::new(down.x as f32, down.y as f32, down.z as f32))];
+                let p = h.points[h.climb(Vector::new(down.x, down.y, down.z))];
                 let low = (world_from_link * nalgebra::Point3::new(p.x as f64, p.y as f64, p.z as f64)).coords;
                 (low, low.z)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::{CollisionMeshes, RobotConfig};
+
+    /// Every G1 mesh hull (link frame).
+    fn g1_hulls() -> Vec<ClimbingHull> {
+        let paths = crate::project::ProjectPaths::discover().unwrap();
+        let robot = RobotConfig::load_named(&paths.robots_dir(), "unitree_g1").unwrap();
+        let meshes = CollisionMeshes::load(&robot).unwrap();
+        let mut out = Vec::new();
+        for n in meshes.links_with_collision() {
+            for part in HullPart::from_shapes(&meshes.shapes(&n).unwrap(), false, &n).unwrap() {
+                if let PartShape::Hull(h) = part.shape {
+                    out.push(h);
+                }
+            }
+        }
+        out
+    }
+
+    fn uniform(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    /// The climb from the cube map ends on the vertex an exhaustive scan finds.
+    #[test]
+    fn hill_climbing_finds_the_support_vertex_of_every_g1_hull() {
+        let mut seed = 3;
+        for h in g1_hulls() {
+            for _ in 0..300 {
+                let d = Vector::new(uniform(&mut seed), uniform(&mut seed), uniform(&mut seed));
+                let best = h.points.iter().map(|p| p.dot(d)).fold(f64::MIN, f64::max);
+                assert!(best - h.points[h.climb(d)].dot(d) < 1e-12);
+            }
+        }
+    }
+
+    /// Hull distances near contact are right to 0.1 mm (5 % of the 2 mm clearance): the
+    /// returned normal separates the two vertex sets (an exhaustive scan) by at least the returned
+    /// gap − 0.1 mm, which by weak duality bounds the true distance from below; the witness
+    /// points are the gap apart; and GJK's start direction (the warm start) does not move the
+    /// answer by more than that. parry's f32 GJK missed by up to 4 cm on these hulls.
+    #[test]
+    fn hull_distances_are_certified_by_a_separating_direction() {
+        const TOL_M: f64 = 1e-4;
+        let hulls = g1_hulls();
+        let part = |h: &ClimbingHull| HullPart { link_from_part: Isometry3::identity(), shape: PartShape::Hull(h.clone()), round: None };
+        let mut seed = 11;
+        for case in 0..600 {
+            let (ha, hb) = (&hulls[case % hulls.len()], &hulls[(case * 7 + 3) % hulls.len()]);
+            let (a, b) = (part(ha), part(hb));
+            let rot = UnitQuaternion::from_scaled_axis(Vector3::new(uniform(&mut seed), uniform(&mut seed), uniform(&mut seed)) * 3.0);
+            let dir = Vector3::new(uniform(&mut seed), uniform(&mut seed), uniform(&mut seed)).normalize();
+            let ta = Isometry3::identity();
+            // b's centroid on a's, then b slides along dir until the hulls are a few millimetres apart
+            let centroid = |h: &ClimbingHull| h.points.iter().fold(Vector3::zeros(), |s, p| s + Vector3::new(p.x, p.y, p.z)) / h.points.len() as f64;
+            let (ca, cb) = (centroid(ha), centroid(hb));
+            let at = |t: f64| Isometry3::from_parts(Translation3::from(ca + dir * t), rot) * Isometry3::translation(-cb.x, -cb.y, -cb.z);
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..40 {
+                let mid = (lo + hi) / 2.0;
+                if a.contact(&ta, &b, &at(mid), 1.0, &Cell::new(None)).is_some_and(|c| c.gap_m < 0.0) { lo = mid } else { hi = mid }
+            }
+            let tb = at(hi + 0.005 * (1.0 + uniform(&mut seed)));
+            let world_b: Vec<Vector3<f64>> = hb.points.iter().map(|p| (tb * nalgebra::Point3::new(p.x, p.y, p.z)).coords).collect();
+            let separation = |n: &Vector3<f64>| {
+                let top_a = ha.points.iter().map(|p| n.dot(&Vector3::new(p.x, p.y, p.z))).fold(f64::MIN, f64::max);
+                world_b.iter().map(|p| n.dot(p)).fold(f64::MAX, f64::min) - top_a
+            };
+            let cold = a.contact(&ta, &b, &tb, 0.05, &Cell::new(None)).expect("within 1 cm");
+            assert!(cold.gap_m > 0.0);
+            for k in 0..6 {
+                let start = Vector::new(uniform(&mut seed), uniform(&mut seed), uniform(&mut seed)).normalize();
+                let c = if k == 0 { cold } else { a.contact(&ta, &b, &tb, 0.05, &Cell::new(Some(start))).expect("same pose") };
+                assert!(c.gap_m - separation(&c.normal_ab) < TOL_M, "case {case}: gap {} but the normal separates by {}", c.gap_m, separation(&c.normal_ab));
+                assert!(((c.point_b - c.point_a).norm() - c.gap_m).abs() < TOL_M);
+                assert!((c.gap_m - cold.gap_m).abs() < TOL_M, "case {case}: start direction moved the gap: {} vs {}", c.gap_m, cold.gap_m);
             }
         }
     }

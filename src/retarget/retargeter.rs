@@ -46,7 +46,7 @@ pub struct RetargetStats {
     /// the final pose still has two proxies overlapping or a floor link below z = 0, with the
     /// deepest such overlap.
     pub collision_pairs_checked: usize,
-    /// Frames whose stage-2 solve ended with constraints violated by over margin/4 in all (m) and
+    /// Frames whose stage-2 solve ended with two hulls (or a hull and the floor) overlapping, and
     /// got 4× the iterations.
     pub repaired_frames: Vec<usize>,
     /// Of those, frames still overlapping that were solved again from the previous frame's joints.
@@ -346,9 +346,10 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         collision.release();
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut summary = collision.summary(&poses, 0.001);
-        if summary.violation_m > cfg.collision_margin_m / 4.0 {
-            // a constraint clearly violated when the iterations ran out: keep iterating, over
-            // every pair, with 4× the iterations
+        if summary.deepest.is_some() {
+            // two hulls (or a hull and the floor) still overlap when the iterations ran out: keep
+            // iterating, over every pair, with 4× the iterations (a pair inside its clearance but
+            // still apart is left as it is: the clearance is a buffer, not contact)
             let first = repair.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
             o2.iterations += first.iterations;
             repaired_frames.push(f);

@@ -17,7 +17,7 @@
 use std::cell::Cell;
 
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
-use rapier3d::parry::math::Vector;
+use parry3d_f64::math::Vector;
 
 use super::collision_proxy::{LinkCapsule, closest_points};
 use super::link_hull::{HullPart, PartContact};
