@@ -79,9 +79,7 @@ pub struct RetargetSection {
     /// such overlaps of neighbouring links are mesh artefacts, and the validator does not count
     /// contacts shallower than its 5 mm `self_collision_margin_m`).
     pub tolerated_overlap_m: f64,
-    /// Keep link pairs apart (default true); false leaves only the floor constraints (faster,
-    /// and exactly mirror-symmetric: with contacts, GJK's witness points on touching faces are
-    /// not unique and the two sides may settle on different ones).
+    /// Keep link pairs apart (default true); false leaves only the floor constraints (faster).
     pub avoid_self_collision: bool,
     /// A solve stops when a step lowers its cost by less than this share (default 1e-6: the
     /// retarget's tasks conflict, so the cost never reaches zero; a stricter 1e-10 spends ~40 %

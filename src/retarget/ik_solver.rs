@@ -11,9 +11,12 @@
 //!
 //! Optional inequality constraints (self-collision, floor), linearised at each iterate as
 //! a_i·Δ ≥ b_i, make each step the QP  min ½ΔᵀHΔ − gᵀΔ  s.t. a_i·Δ ≥ b_i  (H, g the system
-//! above), solved by a primal active set on the multipliers: Δ = Δ₀ + Σ λ_i H⁻¹a_i with
-//! (A H⁻¹ Aᵀ) λ = b − AΔ₀ over the active rows, dropping negative λ and adding violated rows.
+//! above), solved through its dual: Δ = Δ₀ + Σ λ_i H⁻¹a_i with λ ≥ 0 minimising
+//! ½λᵀ(A H⁻¹ Aᵀ)λ − λᵀ(b − AΔ₀), by the Lawson–Hanson active set (`constrained_step`).
 //! Steps are then accepted on the merit cost + ρ·Σ max(0, violation_i) (an exact l1 penalty).
+//! The rows are linearised once and kept while the task iterations converge; the exact
+//! violation is then measured and the rows re-linearised where it is still off
+//! (`solve_constrained`).
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Isometry3, UnitQuaternion, Vector3};
 
@@ -50,6 +53,11 @@ pub struct StepConstraint {
 pub trait StepConstraints {
     fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>);
     fn violation(&self, poses: &[Isometry3<f64>]) -> f64;
+    /// The total violation at a state `moved` (step coordinates) from the last linearisation,
+    /// judging constraints that have moved little since by their rows and the rest exactly.
+    fn violation_near(&self, poses: &[Isometry3<f64>], moved: &DVector<f64>) -> f64;
+    /// Whether the last linearisation no longer stands for these poses.
+    fn stale(&self, poses: &[Isometry3<f64>]) -> bool;
 }
 
 /// How a solve ended.
@@ -156,6 +164,19 @@ fn evaluate(
     (pmax, rmax)
 }
 
+/// x − x_ref in the step's coordinates: root translation, root rotation vector of R·R_refᵀ, joints.
+fn state_difference(x: &IkState, x_ref: &IkState, out: &mut DVector<f64>) {
+    let t = x.world_from_root.translation.vector - x_ref.world_from_root.translation.vector;
+    let r = (x.world_from_root.rotation * x_ref.world_from_root.rotation.inverse()).scaled_axis();
+    for k in 0..3 {
+        out[k] = t[k];
+        out[3 + k] = r[k];
+    }
+    for (k, (q, q0)) in x.q.iter().zip(&x_ref.q).enumerate() {
+        out[6 + k] = q - q0;
+    }
+}
+
 /// `state` moved by `alpha·delta` (root on SE(3), joints clamped into their limits).
 fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[f64]) -> IkState {
     let mut s = state.clone();
@@ -167,11 +188,15 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
     s
 }
 
-/// The active-set QP step (module doc): `delta0` = H⁻¹g, constraints with frozen joint columns
-/// zeroed; rows that no free joint can move are dropped.
+/// The QP step (module doc) through its dual, min_{λ ≥ 0} ½λᵀSλ − rᵀλ with S = A H⁻¹ Aᵀ and
+/// r = b − AΔ₀ (then Δ = Δ₀ + H⁻¹Aᵀλ), by the Lawson–Hanson active set: add the most violated
+/// row, solve S_PP λ_P = r_P over the positive set P, and step back to the boundary whenever
+/// some λ would turn negative. S_PP gets a 1e-10 relative ridge, so rows that depend on each
+/// other (more rows than joints, or a patch's corners) cannot make it singular; H⁻¹aᵢ is only
+/// computed for rows that enter P. Frozen joint columns are zeroed in the rows.
 fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, cons: &[StepConstraint], frozen: &[bool]) -> DVector<f64> {
-    let mut a: Vec<DVector<f64>> = Vec::with_capacity(cons.len());
-    let mut b: Vec<f64> = Vec::with_capacity(cons.len());
+    let m = cons.len();
+    let mut a: Vec<DVector<f64>> = Vec::with_capacity(m);
     for c in cons {
         let mut ai = c.a.clone();
         for (k, f) in frozen.iter().enumerate() {
@@ -179,48 +204,71 @@ fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, cons: &[Step
                 ai[6 + k] = 0.0;
             }
         }
-        if ai.norm_squared() > 1e-12 {
-            a.push(ai);
-            b.push(c.b);
-        }
+        a.push(ai);
     }
-    let m = a.len();
-    let y: Vec<DVector<f64>> = a.iter().map(|ai| ch.solve(ai)).collect();
-    let slack0: Vec<f64> = (0..m).map(|i| a[i].dot(delta0) - b[i]).collect();
-    let mut active: Vec<usize> = (0..m).filter(|&i| slack0[i] < 0.0).collect();
+    let movable: Vec<bool> = a.iter().map(|ai| ai.norm_squared() > 1e-12).collect();
+    let mut y: Vec<Option<DVector<f64>>> = vec![None; m];
+    let mut lambda = vec![0.0f64; m];
+    let mut positive: Vec<usize> = Vec::new();
     let mut delta = delta0.clone();
-    for _ in 0..3 * m + 3 {
-        delta.copy_from(delta0);
-        if !active.is_empty() {
-            let k = active.len();
+    // violation tolerance of a row (m): far below the clearances, above round-off
+    const TOL: f64 = 1e-9;
+    for _ in 0..2 * m + 2 {
+        // the most violated row outside P
+        let worst = (0..m)
+            .filter(|i| movable[*i] && !positive.contains(i))
+            .map(|i| (i, cons[i].b - a[i].dot(&delta)))
+            .filter(|(_, w)| *w > TOL)
+            .max_by(|x, y| x.1.total_cmp(&y.1));
+        let Some((entering, _)) = worst else { break };
+        positive.push(entering);
+        y[entering] = Some(ch.solve(&a[entering]));
+        // inner loop: the unconstrained λ over P, stepping back while some turn non-positive
+        loop {
+            let k = positive.len();
             let mut s = DMatrix::<f64>::zeros(k, k);
             let mut r = DVector::<f64>::zeros(k);
-            for (u, &i) in active.iter().enumerate() {
-                r[u] = -slack0[i];
-                for (v, &j) in active.iter().enumerate() {
-                    s[(u, v)] = a[i].dot(&y[j]);
+            for (u, &i) in positive.iter().enumerate() {
+                r[u] = cons[i].b - a[i].dot(delta0);
+                for (v, &j) in positive.iter().enumerate() {
+                    s[(u, v)] = a[i].dot(y[j].as_ref().expect("rows in P have H⁻¹a"));
                 }
-                s[(u, u)] *= 1.0 + 1e-9;
-                s[(u, u)] += 1e-12;
             }
-            let Some(lambda) = s.clone().cholesky().map(|c| c.solve(&r)).or_else(|| s.lu().solve(&r)) else { break };
-            let most_negative = lambda.iter().enumerate().filter(|(_, l)| **l < 0.0).min_by(|x, y| x.1.total_cmp(y.1)).map(|(u, _)| u);
-            if let Some(u) = most_negative {
-                active.remove(u);
-                continue;
+            let ridge = 1e-10 * (0..k).map(|u| s[(u, u)]).fold(0.0, f64::max) + 1e-300;
+            for u in 0..k {
+                s[(u, u)] += ridge;
             }
-            for (u, &i) in active.iter().enumerate() {
-                delta.axpy(lambda[u], &y[i], 1.0);
+            let Some(z) = s.cholesky().map(|c| c.solve(&r)) else { break };
+            if z.iter().all(|v| *v > 0.0) {
+                for (u, &i) in positive.iter().enumerate() {
+                    lambda[i] = z[u];
+                }
+                break;
+            }
+            // step from λ toward z until the first λ_i reaches 0, and drop it
+            let mut alpha = 1.0f64;
+            for (u, &i) in positive.iter().enumerate() {
+                if z[u] <= 0.0 {
+                    alpha = alpha.min(lambda[i] / (lambda[i] - z[u]));
+                }
+            }
+            for (u, &i) in positive.iter().enumerate() {
+                lambda[i] += alpha * (z[u] - lambda[i]);
+            }
+            positive.retain(|&i| {
+                let keep = lambda[i] > 1e-14 * (1.0 + lambda[i].abs());
+                if !keep {
+                    lambda[i] = 0.0;
+                }
+                keep
+            });
+            if positive.is_empty() {
+                break;
             }
         }
-        let worst = (0..m)
-            .filter(|i| !active.contains(i))
-            .map(|i| (i, a[i].dot(&delta) - b[i]))
-            .filter(|(_, sl)| *sl < -1e-9)
-            .min_by(|x, y| x.1.total_cmp(&y.1));
-        match worst {
-            Some((i, _)) => active.push(i),
-            None => break,
+        delta.copy_from(delta0);
+        for &i in &positive {
+            delta.axpy(lambda[i], y[i].as_ref().expect("rows in P have H⁻¹a"), 1.0);
         }
     }
     delta
@@ -235,8 +283,13 @@ impl IkSolver {
         self.solve_constrained(model, state, tasks, posture, None)
     }
 
-    /// [`solve`](Self::solve) with inequality constraints (module doc); the cost then includes
-    /// ρ·violation, and the solve only counts as converged once nothing is violated.
+    /// [`solve`](Self::solve) with inequality constraints (module doc). The constraints are
+    /// linearised once at the start, as rows a·(x − x_ref) ≥ b about that iterate x_ref, and the
+    /// iterations (steps and line search, merit cost + ρ·Σ max(0, b − a·(x − x_ref))) work on
+    /// those rows alone; when they have converged the exact violation is measured, and if it is
+    /// over `violation_tolerance_m` the rows are linearised again there and the iterations go on
+    /// (an outer loop of sequential linearisation: one exact collision pass per outer step
+    /// instead of one per trial point).
     pub fn solve_constrained(&self, model: &RobotModel, state: &mut IkState, tasks: &[IkTask], posture: &[f64], constraints: Option<&dyn StepConstraints>) -> IkOutcome {
         let n = model.dof();
         let cols = 6 + n;
@@ -250,10 +303,24 @@ impl IkSolver {
         let mut err = DVector::<f64>::zeros(rows);
         let mut trial_err = DVector::<f64>::zeros(rows);
         let posture_cost = |s: &IkState| -> f64 { self.posture_weight * s.q.iter().zip(posture).map(|(q, p)| (q - p) * (q - p)).sum::<f64>() };
-        let violation = |poses: &[Isometry3<f64>]| constraints.map_or(0.0, |c| c.violation(poses));
         let (mut pmax, mut rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
-        let mut violated = violation(&poses);
+        // the linearised rows about x_ref, and their violation at a state
+        let mut linear: Vec<StepConstraint> = Vec::new();
+        let mut x_ref = state.clone();
+        if let Some(c) = constraints {
+            c.linearise(model, state, &poses, &mut linear);
+        }
+        let mut moved_from_ref = DVector::<f64>::zeros(cols);
+        let linear_violation = |linear: &[StepConstraint], x_ref: &IkState, s: &IkState, d: &mut DVector<f64>| -> f64 {
+            if linear.is_empty() {
+                return 0.0;
+            }
+            state_difference(s, x_ref, d);
+            linear.iter().map(|r| (r.b - r.a.dot(d)).max(0.0)).sum()
+        };
+        let mut violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
         let mut cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
+        let mut exact_violation = None;
         let mut iterations = 0;
         let mut cons = Vec::new();
         // buffers reused by every iteration
@@ -262,92 +329,139 @@ impl IkSolver {
         let mut h = DMatrix::<f64>::zeros(cols, cols);
         let mut g = DVector::<f64>::zeros(cols);
         let mut nz: Vec<usize> = Vec::with_capacity(cols);
-        while iterations < self.max_iterations && !(pmax < self.tolerance_m && rmax < self.tolerance_rad && violated <= self.violation_tolerance_m) {
-            iterations += 1;
-            cons.clear();
-            if let Some(c) = constraints {
-                c.linearise(model, state, &poses, &mut cons);
-            }
-            // active set: freeze joints at a limit whose step would leave the box
-            // JᵀJ and Jᵀe over each row's non-zero columns only (a task touches the root and its
-            // own chain: ≤ 16 of the 35 columns)
-            jtj.fill(0.0);
-            jte.fill(0.0);
-            for r in 0..rows {
-                nz.clear();
-                nz.extend((0..cols).filter(|&c| jac[(r, c)] != 0.0));
-                let e = err[r];
-                for &a in &nz {
-                    let ja = jac[(r, a)];
-                    jte[a] += ja * e;
-                    for &b in &nz {
-                        jtj[(a, b)] += ja * jac[(r, b)];
+        loop {
+            let converged = iterations >= self.max_iterations || (pmax < self.tolerance_m && rmax < self.tolerance_rad && violated <= self.violation_tolerance_m);
+            // the iterations have nothing more to do on these rows
+            let mut done = converged;
+            if !converged {
+                iterations += 1;
+                // the linearisation no longer stands for this iterate: linearise again here
+                if let Some(c) = constraints {
+                    if x_ref != *state && c.stale(&poses) {
+                        x_ref = state.clone();
+                        linear.clear();
+                        c.linearise(model, state, &poses, &mut linear);
+                        violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
+                        cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
                     }
                 }
-            }
-            let mut frozen = vec![false; n];
-            let mut delta = DVector::<f64>::zeros(cols);
-            for _pass in 0..4 {
-                h.copy_from(&jtj);
-                g.copy_from(&jte);
-                for c in 0..cols {
-                    h[(c, c)] += self.damping * self.damping;
+                // the rows at this iterate: a·Δ ≥ b − a·(x − x_ref)
+                cons.clear();
+                if !linear.is_empty() {
+                    state_difference(state, &x_ref, &mut moved_from_ref);
+                    cons.extend(linear.iter().map(|r| StepConstraint { a: r.a.clone(), b: r.b - r.a.dot(&moved_from_ref) }));
                 }
-                for k in 0..n {
-                    h[(6 + k, 6 + k)] += self.posture_weight;
-                    g[6 + k] += self.posture_weight * (posture[k] - state.q[k]);
-                    if frozen[k] {
-                        for c in 0..cols {
-                            h[(6 + k, c)] = 0.0;
-                            h[(c, 6 + k)] = 0.0;
+                // JᵀJ and Jᵀe over each row's non-zero columns only (a task touches the root and
+                // its own chain: ≤ 16 of the 35 columns)
+                jtj.fill(0.0);
+                jte.fill(0.0);
+                for r in 0..rows {
+                    nz.clear();
+                    nz.extend((0..cols).filter(|&c| jac[(r, c)] != 0.0));
+                    let e = err[r];
+                    for &a in &nz {
+                        let ja = jac[(r, a)];
+                        jte[a] += ja * e;
+                        for &b in &nz {
+                            jtj[(a, b)] += ja * jac[(r, b)];
                         }
-                        h[(6 + k, 6 + k)] = 1.0;
-                        g[6 + k] = 0.0;
                     }
                 }
-                let Some(ch) = h.clone().cholesky() else { break };
-                delta = ch.solve(&g);
-                if !cons.is_empty() {
-                    delta = constrained_step(&ch, &delta, &cons, &frozen);
-                }
-                let mut changed = false;
-                for k in 0..n {
-                    let d = delta[6 + k];
-                    if !frozen[k] && ((state.q[k] <= lo[k] + 1e-9 && d < -1e-9) || (state.q[k] >= hi[k] - 1e-9 && d > 1e-9)) {
-                        frozen[k] = true;
-                        changed = true;
+                // active set: freeze joints at a limit whose step would leave the box
+                let mut frozen = vec![false; n];
+                let mut delta = DVector::<f64>::zeros(cols);
+                for _pass in 0..4 {
+                    h.copy_from(&jtj);
+                    g.copy_from(&jte);
+                    for c in 0..cols {
+                        h[(c, c)] += self.damping * self.damping;
+                    }
+                    for k in 0..n {
+                        h[(6 + k, 6 + k)] += self.posture_weight;
+                        g[6 + k] += self.posture_weight * (posture[k] - state.q[k]);
+                        if frozen[k] {
+                            for c in 0..cols {
+                                h[(6 + k, c)] = 0.0;
+                                h[(c, 6 + k)] = 0.0;
+                            }
+                            h[(6 + k, 6 + k)] = 1.0;
+                            g[6 + k] = 0.0;
+                        }
+                    }
+                    let Some(ch) = h.clone().cholesky() else { break };
+                    delta = ch.solve(&g);
+                    if !cons.is_empty() {
+                        delta = constrained_step(&ch, &delta, &cons, &frozen);
+                    }
+                    let mut changed = false;
+                    for k in 0..n {
+                        let d = delta[6 + k];
+                        if !frozen[k] && ((state.q[k] <= lo[k] + 1e-9 && d < -1e-9) || (state.q[k] >= hi[k] - 1e-9 && d > 1e-9)) {
+                            frozen[k] = true;
+                            changed = true;
+                        }
+                    }
+                    if !changed {
+                        break;
                     }
                 }
-                if !changed {
-                    break;
+                let biggest = (0..n).map(|k| delta[6 + k].abs()).fold(0.0, f64::max);
+                let mut alpha = if biggest > self.max_step_rad { self.max_step_rad / biggest } else { 1.0 };
+                let mut accepted = None;
+                for _ in 0..6 {
+                    let trial = stepped(state, &delta, alpha, &lo, &hi);
+                    evaluate(model, &trial, tasks, &mut poses, &mut trial_err, None);
+                    let v = match constraints {
+                        Some(c) => {
+                            state_difference(&trial, &x_ref, &mut moved_from_ref);
+                            c.violation_near(&poses, &moved_from_ref)
+                        }
+                        None => 0.0,
+                    };
+                    let c = trial_err.norm_squared() + posture_cost(&trial) + self.constraint_penalty * v;
+                    if c < cost {
+                        accepted = Some((trial, c, v));
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+                let stalled = match accepted {
+                    Some((next, c, v)) => {
+                        let moved = alpha * delta.amax();
+                        let relative_gain = (cost - c) / cost.max(1e-300);
+                        *state = next;
+                        cost = c;
+                        violated = v;
+                        exact_violation = None;
+                        // a violated row keeps the iteration going as long as steps are accepted
+                        moved < self.min_step || (relative_gain < self.min_relative_gain && violated <= self.violation_tolerance_m)
+                    }
+                    None => true,
+                };
+                (pmax, rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
+                done = stalled;
+                if !stalled {
+                    continue;
                 }
             }
-            let biggest = (0..n).map(|k| delta[6 + k].abs()).fold(0.0, f64::max);
-            let mut alpha = if biggest > self.max_step_rad { self.max_step_rad / biggest } else { 1.0 };
-            let mut accepted = None;
-            for _ in 0..6 {
-                let trial = stepped(state, &delta, alpha, &lo, &hi);
-                evaluate(model, &trial, tasks, &mut poses, &mut trial_err, None);
-                let v = violation(&poses);
-                let c = trial_err.norm_squared() + posture_cost(&trial) + self.constraint_penalty * v;
-                if c < cost {
-                    accepted = Some((trial, c, v));
-                    break;
-                }
-                alpha *= 0.5;
-            }
-            let Some((next, c, v)) = accepted else { break };
-            let moved = alpha * delta.amax();
-            let relative_gain = (cost - c) / cost.max(1e-300);
-            *state = next;
-            cost = c;
-            (pmax, rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
-            violated = v;
-            // a violated constraint keeps the iteration going as long as steps are accepted
-            if moved < self.min_step || (relative_gain < self.min_relative_gain && violated <= self.violation_tolerance_m) {
+            // converged on these rows, or due for a refresh: measure the real violation, and
+            // linearise again here unless it is done
+            let Some(c) = constraints else { break };
+            let exact = *exact_violation.get_or_insert_with(|| c.violation(&poses));
+            if (done && exact <= self.violation_tolerance_m) || iterations >= self.max_iterations || (done && x_ref == *state) {
                 break;
             }
+            x_ref = state.clone();
+            linear.clear();
+            c.linearise(model, state, &poses, &mut linear);
+            violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
+            cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
         }
+        let violated = match (constraints, exact_violation) {
+            (Some(c), None) => c.violation(&poses),
+            (_, v) => v.unwrap_or(0.0),
+        };
+        cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
         IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax, violation_m: violated, cost }
     }
 }

@@ -102,8 +102,20 @@ impl ClimbingHull {
     }
 
     fn climb(&self, dir: Vector) -> usize {
+        self.climb_from(dir, None)
+    }
+
+    /// The climb from the cube-map start or from `hint` (the last support vertex of a query
+    /// nearby), whichever is higher along `dir`.
+    fn climb_from(&self, dir: Vector, hint: Option<usize>) -> usize {
         let mut at = self.start[cell_of(dir)] as usize;
         let mut best = self.points[at].dot(dir);
+        if let Some(h) = hint.filter(|h| *h < self.points.len()) {
+            let d = self.points[h].dot(dir);
+            if d > best {
+                (at, best) = (h, d);
+            }
+        }
         loop {
             let mut next = None;
             for &n in &self.adjacent[self.first[at] as usize..self.first[at + 1] as usize] {
@@ -127,6 +139,29 @@ impl SupportMap for ClimbingHull {
     }
 }
 
+/// A hull climbed from its last support vertex (GJK's successive directions, and the same
+/// pair's queries from one IK iterate to the next, move little).
+struct WarmClimb<'a> {
+    hull: &'a ClimbingHull,
+    last: &'a Cell<u32>,
+}
+
+impl SupportMap for WarmClimb<'_> {
+    fn local_support_point(&self, dir: Vector) -> Vector {
+        let v = self.hull.climb_from(dir, Some(self.last.get() as usize));
+        self.last.set(v as u32);
+        self.hull.points[v]
+    }
+}
+
+/// What one pair's query leaves for its next: GJK's last separating direction (in part a's
+/// frame) and each hull's last support vertex.
+#[derive(Debug, Default)]
+pub struct WarmStart {
+    dir: Cell<Option<Vector>>,
+    vertex: [Cell<u32>; 2],
+}
+
 /// The convex shapes a link is made of.
 #[derive(Clone)]
 enum PartShape {
@@ -136,11 +171,12 @@ enum PartShape {
 }
 
 impl PartShape {
-    fn support_map(&self) -> &dyn SupportMap {
+    /// Calls `f` with the shape's support map (a hull climbs from `last`).
+    fn with_support<R>(&self, last: &Cell<u32>, f: impl FnOnce(&dyn SupportMap) -> R) -> R {
         match self {
-            PartShape::Hull(h) => h,
-            PartShape::Ball(b) => b,
-            PartShape::Cylinder(c) => c,
+            PartShape::Hull(hull) => f(&WarmClimb { hull, last }),
+            PartShape::Ball(b) => f(b),
+            PartShape::Cylinder(c) => f(c),
         }
     }
 }
@@ -229,15 +265,16 @@ impl HullPart {
     }
 
     /// Closest approach to another part, or None when farther apart than `within` (m).
-    /// `guess` holds the last separating direction found for this pair (in part a's frame): GJK
-    /// starts from it, and it is updated, so a pair queried frame after frame converges in a
-    /// step or two.
-    pub fn contact(&self, world_from_link: &Isometry3<f64>, other: &HullPart, world_from_other: &Isometry3<f64>, within: f64, guess: &Cell<Option<Vector>>) -> Option<PartContact> {
+    /// `warm` holds what the pair's last query found: GJK starts from its separating direction
+    /// and the hulls climb from their last support vertices, and it is updated, so a pair
+    /// queried iterate after iterate converges in a step or two.
+    pub fn contact(&self, world_from_link: &Isometry3<f64>, other: &HullPart, world_from_other: &Isometry3<f64>, within: f64, warm: &WarmStart) -> Option<PartContact> {
         let wa = world_from_link * self.link_from_part;
         let wb = world_from_other * other.link_from_part;
         let pos12 = pose(&(wa.inverse() * wb));
         let mut simplex = VoronoiSimplex::new();
-        let result = contact_support_map_support_map_with_params(&pos12, self.shape.support_map(), other.shape.support_map(), within, &mut simplex, guess.get());
+        let guess = &warm.dir;
+        let result = self.shape.with_support(&warm.vertex[0], |sa| other.shape.with_support(&warm.vertex[1], |sb| contact_support_map_support_map_with_params(&pos12, sa, sb, within, &mut simplex, guess.get())));
         let v = |x: Vector| Vector3::new(x.x as f64, x.y as f64, x.z as f64);
         match result {
             GJKResult::ClosestPoints(p1, p2_in_1, n1) => {
@@ -253,6 +290,32 @@ impl HullPart {
                 None
             }
             _ => None,
+        }
+    }
+
+    /// Corners of the part's contact patch facing `toward` (a world unit vector): its support
+    /// points in `toward` tilted by ±`tilt` along two tangents, in the world, with their depth
+    /// below the support plane (m). A flat face touching another body rotates about its edge,
+    /// which one witness point does not see; rows on these corners do. Empty for round parts.
+    pub fn patch(&self, world_from_link: &Isometry3<f64>, toward: &Vector3<f64>, tilt: f64, out: &mut Vec<(Vector3<f64>, f64)>) {
+        let PartShape::Hull(h) = &self.shape else { return };
+        let world_from_part = world_from_link * self.link_from_part;
+        let local = world_from_part.rotation.inverse() * toward;
+        let helper = if local.z.abs() < 0.9 { Vector3::z() } else { Vector3::x() };
+        let u = local.cross(&helper).normalize();
+        let v = local.cross(&u);
+        let top = h.points[h.climb(Vector::new(local.x, local.y, local.z))];
+        let top_h = local.x * top.x + local.y * top.y + local.z * top.z;
+        let first = out.len();
+        for t in [u, -u, v, -v] {
+            let d = local + t * tilt;
+            let k = h.climb(Vector::new(d.x, d.y, d.z));
+            let p = h.points[k];
+            let depth = top_h - (local.x * p.x + local.y * p.y + local.z * p.z);
+            let w = (world_from_part * nalgebra::Point3::new(p.x, p.y, p.z)).coords;
+            if !out[first..].iter().any(|(q, _)| (q - w).norm_squared() < 1e-12) {
+                out.push((w, depth));
+            }
         }
     }
 
@@ -338,7 +401,7 @@ mod tests {
             let (mut lo, mut hi) = (0.0, 1.0);
             for _ in 0..40 {
                 let mid = (lo + hi) / 2.0;
-                if a.contact(&ta, &b, &at(mid), 1.0, &Cell::new(None)).is_some_and(|c| c.gap_m < 0.0) { lo = mid } else { hi = mid }
+                if a.contact(&ta, &b, &at(mid), 1.0, &WarmStart::default()).is_some_and(|c| c.gap_m < 0.0) { lo = mid } else { hi = mid }
             }
             let tb = at(hi + 0.005 * (1.0 + uniform(&mut seed)));
             let world_b: Vec<Vector3<f64>> = hb.points.iter().map(|p| (tb * nalgebra::Point3::new(p.x, p.y, p.z)).coords).collect();
@@ -346,11 +409,11 @@ mod tests {
                 let top_a = ha.points.iter().map(|p| n.dot(&Vector3::new(p.x, p.y, p.z))).fold(f64::MIN, f64::max);
                 world_b.iter().map(|p| n.dot(p)).fold(f64::MAX, f64::min) - top_a
             };
-            let cold = a.contact(&ta, &b, &tb, 0.05, &Cell::new(None)).expect("within 1 cm");
+            let cold = a.contact(&ta, &b, &tb, 0.05, &WarmStart::default()).expect("within 1 cm");
             assert!(cold.gap_m > 0.0);
             for k in 0..6 {
                 let start = Vector::new(uniform(&mut seed), uniform(&mut seed), uniform(&mut seed)).normalize();
-                let c = if k == 0 { cold } else { a.contact(&ta, &b, &tb, 0.05, &Cell::new(Some(start))).expect("same pose") };
+                let c = if k == 0 { cold } else { a.contact(&ta, &b, &tb, 0.05, &WarmStart { dir: Cell::new(Some(start)), vertex: [Cell::new(case as u32 % 7), Cell::new(k as u32)] }).expect("same pose") };
                 assert!(c.gap_m - separation(&c.normal_ab) < TOL_M, "case {case}: gap {} but the normal separates by {}", c.gap_m, separation(&c.normal_ab));
                 assert!(((c.point_b - c.point_a).norm() - c.gap_m).abs() < TOL_M);
                 assert!((c.gap_m - cold.gap_m).abs() < TOL_M, "case {case}: start direction moved the gap: {} vs {}", c.gap_m, cold.gap_m);

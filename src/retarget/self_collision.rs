@@ -17,10 +17,9 @@
 use std::cell::Cell;
 
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
-use parry3d_f64::math::Vector;
 
 use super::collision_proxy::{LinkCapsule, closest_points};
-use super::link_hull::{HullPart, PartContact};
+use super::link_hull::{HullPart, PartContact, WarmStart};
 use super::ik_solver::{IkState, StepConstraint, StepConstraints};
 use super::RetargetError;
 use crate::robot::{CollisionMeshes, LinkId, RobotModel};
@@ -42,8 +41,8 @@ struct LinkPair {
     b: usize,
     /// Clearance kept between the two links (m).
     clearance_m: f64,
-    /// The last GJK separating direction of this pair (a warm start).
-    guess: Cell<Option<Vector>>,
+    /// What the pair's last hull query found (a warm start for the next).
+    warm: WarmStart,
     /// A lower bound on the gap at the last hull query and b's pose in a's frame then: while b
     /// has moved by δ ≤ |Δt| + θ·reach_b since, the gap is still ≥ bound − δ (no query needed).
     last: Cell<Option<(f64, Isometry3<f64>)>>,
@@ -71,6 +70,32 @@ pub struct SelfCollisionModel {
     band_m: f64,
     /// When set (by `prepare`), the pair indices the queries look at.
     candidates: std::cell::RefCell<Option<Vec<usize>>>,
+    /// The rows of the last `linearise`, for `violation_near`.
+    linearisation: std::cell::RefCell<Linearisation>,
+}
+
+/// Relative motion below which a linearised pair is judged by its rows instead of a hull query
+/// (m): a quarter of the default 2 cm band; the rows' error is second order in it.
+const LINEAR_TRUST_M: f64 = 0.005;
+
+/// One pair's (or floor link's) rows from the last linearisation, with its pose then.
+struct Record {
+    pair: Option<usize>,
+    /// Geometry index of link a (the floor link for a floor record).
+    a: usize,
+    rows: Vec<StepConstraint>,
+    /// b in a's frame (a pair) or the link in the world (floor), at the linearisation.
+    pose_then: Isometry3<f64>,
+    /// Reach of b's geometry (of the floor link's) from its origin (m).
+    reach_m: f64,
+}
+
+/// The last linearisation, indexed by pair and by floor link.
+#[derive(Default)]
+struct Linearisation {
+    records: Vec<Record>,
+    pair_record: Vec<Option<usize>>,
+    floor_record: Vec<Option<usize>>,
 }
 
 /// World positions at one pose: each link's bounding-sphere centre and each capsule's segment.
@@ -89,6 +114,8 @@ pub struct CollisionSummary {
 
 /// What `near` reports: a link pair (or floor link, b == a) with its contact.
 struct Near {
+    /// The pair's index (None for the floor).
+    pair: Option<usize>,
     a: usize,
     b: usize,
     contact: PartContact,
@@ -167,7 +194,7 @@ impl SelfCollisionModel {
             }
         };
         let floor: Vec<usize> = (0..links.len()).filter(|&k| !in_foot(links[k].link)).collect();
-        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, candidates: Default::default() };
+        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, candidates: Default::default(), linearisation: Default::default() };
         // clearances from the zero pose
         let zero = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
         for i in 0..if self_collision { me.links.len() } else { 0 } {
@@ -176,7 +203,7 @@ impl SelfCollisionModel {
                 if model.links[li].parent == Some(lj) || model.links[lj].parent == Some(li) {
                     continue;
                 }
-                let guess = Cell::new(None);
+                let guess = WarmStart::default();
                 let clearance_m = match me.hull_contact(i, j, &zero, 2.0 * margin_m, &guess).map(|c| c.gap_m) {
                     Some(g) if g <= 0.0 => continue,
                     Some(g) => margin_m.min(g / 2.0),
@@ -214,7 +241,7 @@ impl SelfCollisionModel {
                 let (ni, nj) = (&me.links[i].name, &me.links[j].name);
                 let opposite = (ni.starts_with("left_") && nj.starts_with("right_")) || (ni.starts_with("right_") && nj.starts_with("left_"));
                 let (a, b) = if opposite && bare(nj) < bare(ni) { (j, i) } else { (i, j) };
-                me.pairs.push(LinkPair { a, b, clearance_m, guess: Cell::new(None), last: Cell::new(None) });
+                me.pairs.push(LinkPair { a, b, clearance_m, warm: WarmStart::default(), last: Cell::new(None) });
             }
         }
         Ok(me)
@@ -249,7 +276,7 @@ impl SelfCollisionModel {
     }
 
     /// The closest contact of two links' hull parts, if any is nearer than `within` (no broad phase).
-    fn hull_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], within: f64, guess: &Cell<Option<Vector>>) -> Option<PartContact> {
+    fn hull_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], within: f64, guess: &WarmStart) -> Option<PartContact> {
         let (ga, gb) = (&self.links[i], &self.links[j]);
         let (ta, tb) = (&poses[ga.link], &poses[gb.link]);
         let mut best: Option<PartContact> = None;
@@ -290,25 +317,38 @@ impl SelfCollisionModel {
         if !caps_near {
             return None;
         }
-        let best = self.hull_contact(i, j, poses, within, &pair.guess);
+        let best = self.hull_contact(i, j, poses, within, &pair.warm);
         pair.last.set(Some((best.map_or(within, |b| b.gap_m), a_from_b)));
         best
     }
 
     /// Calls `f` for every checked pair closer than its clearance + `extra`, and every floor link
     /// lower than margin + `extra`.
-    fn near(&self, poses: &[Isometry3<f64>], extra: f64, mut f: impl FnMut(Near)) {
+    fn near(&self, poses: &[Isometry3<f64>], extra: f64, f: impl FnMut(Near)) {
+        self.near_where(poses, extra, |_| true, |_| true, f)
+    }
+
+    /// [`near`](Self::near) over the pairs (by index) and floor links (by geometry index) that
+    /// `pair_wanted` and `floor_wanted` accept.
+    fn near_where(&self, poses: &[Isometry3<f64>], extra: f64, mut pair_wanted: impl FnMut(usize) -> bool, mut floor_wanted: impl FnMut(usize) -> bool, mut f: impl FnMut(Near)) {
         let w = self.world(poses);
-        let mut visit = |pair: &LinkPair| {
+        let mut visit = |k: usize| {
+            let pair = &self.pairs[k];
+            if !pair_wanted(k) {
+                return;
+            }
             if let Some(contact) = self.pair_contact(pair, poses, &w, pair.clearance_m + extra) {
-                f(Near { a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
+                f(Near { pair: Some(k), a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
             }
         };
         match self.candidates.borrow().as_deref() {
-            Some(chosen) => chosen.iter().for_each(|&k| visit(&self.pairs[k])),
-            None => self.pairs.iter().for_each(visit),
+            Some(chosen) => chosen.iter().for_each(|&k| visit(k)),
+            None => (0..self.pairs.len()).for_each(visit),
         }
         for &l in &self.floor {
+            if !floor_wanted(l) {
+                continue;
+            }
             let g = &self.links[l];
             // the capsules contain the hulls: skip the hull scan when every capsule is high enough
             let low_capsule = g.capsules.clone().map(|c| {
@@ -322,10 +362,23 @@ impl SelfCollisionModel {
                 let (low, height) = part.lowest(&poses[g.link]);
                 if height < self.margin_m + extra {
                     let on_floor = Vector3::new(low.x, low.y, 0.0);
-                    f(Near { a: l, b: l, contact: PartContact { point_a: low, point_b: on_floor, normal_ab: -Vector3::z(), gap_m: height }, clearance_m: self.margin_m });
+                    f(Near { pair: None, a: l, b: l, contact: PartContact { point_a: low, point_b: on_floor, normal_ab: -Vector3::z(), gap_m: height }, clearance_m: self.margin_m });
                 }
             }
         }
+    }
+
+    /// How far a linearised pair (or floor link) has moved since its linearisation (m): b's
+    /// translation in a's frame + its rotation × b's reach (a floor link: in the world).
+    fn moved_since(&self, rec: &Record, poses: &[Isometry3<f64>]) -> f64 {
+        let now = match rec.pair {
+            Some(k) => {
+                let p = &self.pairs[k];
+                poses[self.links[p.a].link].inverse() * poses[self.links[p.b].link]
+            }
+            None => poses[self.links[rec.a].link],
+        };
+        (now.translation.vector - rec.pose_then.translation.vector).norm() + (now.rotation * rec.pose_then.rotation.inverse()).angle() * rec.reach_m
     }
 
     /// One pass over every pair at a pose: the total violation, the deepest overlap (gap < 0),
@@ -346,30 +399,155 @@ impl SelfCollisionModel {
         out
     }
 }
-impl StepConstraints for SelfCollisionModel {
-    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>) {
-        let cols = 6 + model.dof();
-        self.near(poses, self.band_m, |n| {
-            let la = self.links[n.a].link;
-            let point_a = (poses[la].inverse() * Point3::from(n.contact.point_a)).coords;
-            let ja = model.point_jacobian(poses, &state.world_from_root, la, &point_a);
-            let mut a = DVector::<f64>::zeros(cols);
+/// The tilt of the patch-corner directions (tan ≈ 27°): corners of a face within that angle of
+/// the contact normal.
+const PATCH_TILT: f64 = 0.5;
+
+/// A link's spatial Jacobian at its origin, whose rows give any of its points' rows cheaply:
+/// n·v(p) = n·v(o) + ((p − o) × n)·ω.
+struct LinkJacobian {
+    origin: Vector3<f64>,
+    jac: nalgebra::Matrix6xX<f64>,
+}
+
+impl LinkJacobian {
+    /// The row nᵀ J(p) (the velocity of world point p along n).
+    fn row_into(&self, p: &Vector3<f64>, n: &Vector3<f64>, sign: f64, out: &mut DVector<f64>) {
+        let m = (p - self.origin).cross(n);
+        for c in 0..out.len() {
+            let col = self.jac.column(c);
+            out[c] += sign * (n.x * col[0] + n.y * col[1] + n.z * col[2] + m.x * col[3] + m.y * col[4] + m.z * col[5]);
+        }
+    }
+}
+
+impl SelfCollisionModel {
+    /// A near pair's rows (module doc), or a floor link's.
+    fn rows_of(&self, n: &Near, jacobians: &[Option<LinkJacobian>], poses: &[Isometry3<f64>], cols: usize, corners: &mut Vec<(Vector3<f64>, f64)>, out: &mut Vec<StepConstraint>) {
+        {
+            let ja = jacobians[n.a].as_ref().expect("filled above");
+            let jb = jacobians[n.b].as_ref().expect("filled above");
             if n.a == n.b {
                 // floor: the lowest point's height
-                for c in 0..cols {
-                    a[c] = ja[(2, c)];
-                }
-            } else {
-                let lb = self.links[n.b].link;
-                let dir = -n.contact.normal_ab;
-                let point_b = (poses[lb].inverse() * Point3::from(n.contact.point_b)).coords;
-                let jb = model.point_jacobian(poses, &state.world_from_root, lb, &point_b);
-                for c in 0..cols {
-                    a[c] = (0..3).map(|k| dir[k] * (ja[(k, c)] - jb[(k, c)])).sum();
+                let mut a = DVector::<f64>::zeros(cols);
+                ja.row_into(&n.contact.point_a, &Vector3::z(), 1.0, &mut a);
+                out.push(StepConstraint { a, b: n.clearance_m - n.contact.gap_m });
+                return;
+            }
+            let nab = n.contact.normal_ab;
+            // gap = n·(q − p): rows n·(J_B(q) − J_A(p))
+            let row = |p: &Vector3<f64>, q: &Vector3<f64>| {
+                let mut a = DVector::<f64>::zeros(cols);
+                jb.row_into(q, &nab, 1.0, &mut a);
+                ja.row_into(p, &nab, -1.0, &mut a);
+                a
+            };
+            out.push(StepConstraint { a: row(&n.contact.point_a, &n.contact.point_b), b: n.clearance_m - n.contact.gap_m });
+            let limit = n.clearance_m + self.band_m;
+            // corners of A's patch against B's support plane, and of B's against A's
+            corners.clear();
+            for part in &self.links[n.a].parts {
+                part.patch(&poses[self.links[n.a].link], &nab, PATCH_TILT, corners);
+            }
+            for (v, _) in corners.iter() {
+                let gap = nab.dot(&(n.contact.point_b - v));
+                if gap < limit && gap > n.contact.gap_m + 1e-6 {
+                    out.push(StepConstraint { a: row(v, &n.contact.point_b), b: n.clearance_m - gap });
                 }
             }
-            out.push(StepConstraint { a, b: n.clearance_m - n.contact.gap_m });
-        });
+            corners.clear();
+            for part in &self.links[n.b].parts {
+                part.patch(&poses[self.links[n.b].link], &-nab, PATCH_TILT, corners);
+            }
+            for (v, _) in corners.iter() {
+                let gap = nab.dot(&(v - n.contact.point_a));
+                if gap < limit && gap > n.contact.gap_m + 1e-6 {
+                    out.push(StepConstraint { a: row(&n.contact.point_a, v), b: n.clearance_m - gap });
+                }
+            }
+        }
+    }
+
+}
+
+impl StepConstraints for SelfCollisionModel {
+    /// One row per pair at its witness points, plus one per corner of each side's contact patch
+    /// against the other side's support plane (gap_v = n·(q_B − v) for a corner v of A), so a
+    /// face turning about its edge is seen; for the floor, the lowest point's height.
+    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>) {
+        let cols = 6 + model.dof();
+        let mut found = Vec::new();
+        self.near(poses, self.band_m, |n| found.push(n));
+        // each involved link's Jacobian, once
+        let mut jacobians: Vec<Option<LinkJacobian>> = (0..self.links.len()).map(|_| None).collect();
+        for n in &found {
+            for k in [n.a, n.b] {
+                let link = self.links[k].link;
+                jacobians[k].get_or_insert_with(|| LinkJacobian { origin: poses[link].translation.vector, jac: model.point_jacobian(poses, &state.world_from_root, link, &Vector3::zeros()) });
+            }
+        }
+        let mut corners = Vec::new();
+        let mut lin = self.linearisation.borrow_mut();
+        lin.records.clear();
+        lin.pair_record = vec![None; self.pairs.len()];
+        lin.floor_record = vec![None; self.links.len()];
+        for n in &found {
+            let start = out.len();
+            self.rows_of(n, &jacobians, poses, cols, &mut corners, out);
+            // remember this pair's (floor link's) rows and pose for `violation_near`
+            let rows = out[start..].to_vec();
+            let lin = &mut *lin;
+            let slot = match n.pair {
+                Some(k) => &mut lin.pair_record[k],
+                None => &mut lin.floor_record[n.a],
+            };
+            match *slot {
+                Some(r) => lin.records[r].rows.extend(rows),
+                None => {
+                    let pose_then = match n.pair {
+                        Some(_) => poses[self.links[n.a].link].inverse() * poses[self.links[n.b].link],
+                        None => poses[self.links[n.a].link],
+                    };
+                    let reach_m = self.links[n.b].reach_m;
+                    *slot = Some(lin.records.len());
+                    lin.records.push(Record { pair: n.pair, a: n.a, rows, pose_then, reach_m });
+                }
+            }
+        }
+    }
+
+    /// Pairs and floor links that got rows in the last linearisation and have moved less than
+    /// `LINEAR_TRUST_M` since count by their rows, Σ max(0, b − a·moved); the rest by hull
+    /// queries (the broad phases skip most).
+    fn violation_near(&self, poses: &[Isometry3<f64>], moved: &DVector<f64>) -> f64 {
+        let lin = self.linearisation.borrow();
+        let mut v = 0.0;
+        let mut by_rows = |rec: Option<&usize>| -> bool {
+            let Some(&r) = rec else { return false };
+            let rec = &lin.records[r];
+            if self.moved_since(rec, poses) >= LINEAR_TRUST_M {
+                return false;
+            }
+            v += rec.rows.iter().map(|row| (row.b - row.a.dot(moved)).max(0.0)).sum::<f64>();
+            true
+        };
+        let mut skip_pairs = vec![false; self.pairs.len()];
+        let mut skip_floor = vec![false; self.links.len()];
+        for (k, r) in lin.pair_record.iter().enumerate() {
+            skip_pairs[k] = by_rows(r.as_ref());
+        }
+        for (l, r) in lin.floor_record.iter().enumerate() {
+            skip_floor[l] = by_rows(r.as_ref());
+        }
+        let mut exact = 0.0;
+        self.near_where(poses, 0.0, |k| !skip_pairs[k], |l| !skip_floor[l], |n| exact += (n.clearance_m - n.contact.gap_m).max(0.0));
+        v + exact
+    }
+
+    /// Whether a linearised pair has moved past `LINEAR_TRUST_M` (time to linearise again).
+    fn stale(&self, poses: &[Isometry3<f64>]) -> bool {
+        let lin = self.linearisation.borrow();
+        lin.records.iter().any(|r| self.moved_since(r, poses) >= LINEAR_TRUST_M)
     }
 
     /// Σ max(0, clearance − gap) over pairs and floor links (m).

@@ -99,10 +99,11 @@ fn a_mirrored_human_motion_gives_the_mirrored_robot_motion() {
     let (q, p, r, _, _) = mirror_differences(&config);
     println!("mirror (floor constraints only): worst joint {q:.2e} rad, root {p:.2e} m, root rotation {r:.2e} rad");
     assert!(q < 1e-3 && p < 1e-3 && r < 1e-3);
-    // with them, the same constraints bind on the mirrored side; the motions agree except where
-    // the two solves settle on different witness points of touching hulls (reported)
+    // with them, the mirror-image constraints bind on the mirrored side and the motion is the
+    // mirror image to the same tolerance (mirrored hulls, f64 distances)
     let (q, p, r, active_a, active_b) = mirror_differences(&Config::default());
     println!("mirror (self-collision on): worst joint {q:.2e} rad, root {p:.2e} m, root rotation {r:.2e} rad; active {active_a:?} / {active_b:?}");
+    assert!(q < 1e-3 && p < 1e-3 && r < 1e-3);
     let swap = |n: &String| n.replace("left_", "TMP_").replace("right_", "left_").replace("TMP_", "right_");
     let mut mirrored_a: Vec<String> = active_a.iter().map(swap).collect();
     mirrored_a.sort();
