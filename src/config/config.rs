@@ -81,9 +81,9 @@ pub struct RetargetSection {
     pub tolerated_overlap_m: f64,
     /// Keep link pairs apart (default true); false leaves only the floor constraints (faster).
     pub avoid_self_collision: bool,
-    /// A solve stops when a step lowers its cost by less than this share (default 1e-6: the
-    /// retarget's tasks conflict, so the cost never reaches zero; a stricter 1e-10 spends ~40 %
-    /// more iterations for sub-millimetre changes).
+    /// A solve stops when a step lowers its cost by less than this share (default 1e-4: the
+    /// retarget's tasks conflict, so the cost never reaches zero; on the 17 shared clips 1e-6
+    /// spent 15–40 % more iterations and changed no figure of `mimic check` beyond noise).
     pub min_relative_gain: f64,
     /// Capsules fitted per collision link, stacked along its mesh's principal axis (default 3).
     pub capsules_per_link: usize,
@@ -117,7 +117,7 @@ impl Default for RetargetSection {
             collision_band_m: 0.02,
             tolerated_overlap_m: 0.005,
             avoid_self_collision: true,
-            min_relative_gain: 1e-6,
+            min_relative_gain: 1e-4,
             capsules_per_link: 3,
             posture_weight: 0.2,
             posture_to_standing: 0.1,
