@@ -264,11 +264,12 @@ impl HullPart {
         }
     }
 
-    /// Closest approach to another part, or None when farther apart than `within` (m).
+    /// Closest approach to another part, or, when they are farther apart than `within` (m), a
+    /// lower bound on their gap (m; −∞ when GJK gave up).
     /// `warm` holds what the pair's last query found: GJK starts from its separating direction
     /// and the hulls climb from their last support vertices, and it is updated, so a pair
     /// queried iterate after iterate converges in a step or two.
-    pub fn contact(&self, world_from_link: &Isometry3<f64>, other: &HullPart, world_from_other: &Isometry3<f64>, within: f64, warm: &WarmStart) -> Option<PartContact> {
+    pub fn contact(&self, world_from_link: &Isometry3<f64>, other: &HullPart, world_from_other: &Isometry3<f64>, within: f64, warm: &WarmStart) -> Result<PartContact, f64> {
         let wa = world_from_link * self.link_from_part;
         let wb = world_from_other * other.link_from_part;
         let pos12 = pose(&(wa.inverse() * wb));
@@ -283,13 +284,18 @@ impl HullPart {
                 // both points are in part a's frame
                 let point_a = (wa * nalgebra::Point3::from(v(p1))).coords;
                 let point_b = (wa * nalgebra::Point3::from(v(p2_in_1))).coords;
-                Some(PartContact { point_a, point_b, normal_ab: wa.rotation * v(n1), gap_m: dist })
+                Ok(PartContact { point_a, point_b, normal_ab: wa.rotation * v(n1), gap_m: dist })
             }
             GJKResult::NoIntersection(dir) => {
                 guess.set(Some(dir));
-                None
+                // a lower bound on the gap: the parts' separation along GJK's last direction
+                // (weak duality), so a caller can tell how far they are apart
+                let separation = self.shape.with_support(&warm.vertex[0], |sa| {
+                    other.shape.with_support(&warm.vertex[1], |sb| sb.support_point(&pos12, -dir).dot(dir) - sa.local_support_point(dir).dot(dir))
+                });
+                Err(separation)
             }
-            _ => None,
+            _ => Err(f64::NEG_INFINITY),
         }
     }
 
@@ -401,7 +407,7 @@ mod tests {
             let (mut lo, mut hi) = (0.0, 1.0);
             for _ in 0..40 {
                 let mid = (lo + hi) / 2.0;
-                if a.contact(&ta, &b, &at(mid), 1.0, &WarmStart::default()).is_some_and(|c| c.gap_m < 0.0) { lo = mid } else { hi = mid }
+                if a.contact(&ta, &b, &at(mid), 1.0, &WarmStart::default()).is_ok_and(|c| c.gap_m < 0.0) { lo = mid } else { hi = mid }
             }
             let tb = at(hi + 0.005 * (1.0 + uniform(&mut seed)));
             let world_b: Vec<Vector3<f64>> = hb.points.iter().map(|p| (tb * nalgebra::Point3::new(p.x, p.y, p.z)).coords).collect();

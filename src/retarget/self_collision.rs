@@ -204,7 +204,7 @@ impl SelfCollisionModel {
                     continue;
                 }
                 let guess = WarmStart::default();
-                let clearance_m = match me.hull_contact(i, j, &zero, 2.0 * margin_m, &guess).map(|c| c.gap_m) {
+                let clearance_m = match me.hull_contact(i, j, &zero, 2.0 * margin_m, &guess).0.map(|c| c.gap_m) {
                     Some(g) if g <= 0.0 => continue,
                     Some(g) => margin_m.min(g / 2.0),
                     None => margin_m,
@@ -227,7 +227,7 @@ impl SelfCollisionModel {
                             rest_k /= steps;
                         }
                         model.forward_kinematics_into(&Isometry3::translation(0.0, 0.0, 1.0), &q, &mut poses)?;
-                        if let Some(c) = me.hull_contact(i, j, &poses, 2.0 * margin_m, &guess) {
+                        if let Some(c) = me.hull_contact(i, j, &poses, 2.0 * margin_m, &guess).0 {
                             closest = closest.min(c.gap_m);
                         }
                     }
@@ -276,20 +276,26 @@ impl SelfCollisionModel {
     }
 
     /// The closest contact of two links' hull parts, if any is nearer than `within` (no broad phase).
-    fn hull_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], within: f64, guess: &WarmStart) -> Option<PartContact> {
+    /// With it, a lower bound on the gap (m): the contact's gap, or the parts' separations.
+    fn hull_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], within: f64, guess: &WarmStart) -> (Option<PartContact>, f64) {
         let (ga, gb) = (&self.links[i], &self.links[j]);
         let (ta, tb) = (&poses[ga.link], &poses[gb.link]);
         let mut best: Option<PartContact> = None;
+        let mut bound = f64::INFINITY;
         for pa in &ga.parts {
             for pb in &gb.parts {
-                if let Some(c) = pa.contact(ta, pb, tb, within, guess) {
-                    if c.gap_m < within && best.is_none_or(|b| c.gap_m < b.gap_m) {
-                        best = Some(c);
+                match pa.contact(ta, pb, tb, within, guess) {
+                    Ok(c) => {
+                        bound = bound.min(c.gap_m);
+                        if c.gap_m < within && best.is_none_or(|b| c.gap_m < b.gap_m) {
+                            best = Some(c);
+                        }
                     }
+                    Err(apart) => bound = bound.min(apart),
                 }
             }
         }
-        best
+        (best, bound)
     }
 
     /// A checked pair's closest contact, if nearer than `within`: the broad phases (bounding
@@ -317,8 +323,8 @@ impl SelfCollisionModel {
         if !caps_near {
             return None;
         }
-        let best = self.hull_contact(i, j, poses, within, &pair.warm);
-        pair.last.set(Some((best.map_or(within, |b| b.gap_m), a_from_b)));
+        let (best, bound) = self.hull_contact(i, j, poses, within, &pair.warm);
+        pair.last.set(Some((bound, a_from_b)));
         best
     }
 
@@ -557,3 +563,4 @@ impl StepConstraints for SelfCollisionModel {
         v
     }
 }
+
