@@ -4,8 +4,7 @@
 
 use nalgebra::{Isometry3, Point3, SymmetricEigen, Vector3};
 
-use super::RetargetError;
-use crate::robot::{CollisionMeshes, CollisionShape, LinkId, RobotModel};
+use crate::robot::{CollisionShape, LinkId};
 
 /// A capsule fixed on a link: segment a–b (link frame) and radius.
 #[derive(Debug, Clone)]
@@ -86,17 +85,16 @@ impl LinkCapsule {
     /// cylinder the capsule on its axis with its radius (which contains it). With `symmetric`,
     /// the elements' mirror image (y → −y) is added first: a centre link (torso, pelvis) then gets
     /// a mirror-symmetric bound, as the retarget's mirror symmetry needs.
-    pub fn fit(model: &RobotModel, meshes: &CollisionMeshes, name: &str, slices: usize, symmetric: bool) -> Result<Vec<Self>, RetargetError> {
-        let link = model.link_id(name)?;
+    pub fn fit(link: LinkId, name: &str, shapes: &[CollisionShape], slices: usize, symmetric: bool) -> Vec<Self> {
         let mirror = |v: &Vector3<f64>| Vector3::new(v.x, -v.y, v.z);
         let mut verts = Vec::new();
         let mut out = Vec::new();
-        for shape in meshes.shapes(name)? {
+        for shape in shapes {
             let mut caps = Vec::new();
             match shape {
                 CollisionShape::Points(p) => verts.extend(p),
-                CollisionShape::Sphere { centre, radius_m } => caps.push((centre, centre, radius_m)),
-                CollisionShape::Cylinder { a, b, radius_m } => caps.push((a, b, radius_m)),
+                CollisionShape::Sphere { centre, radius_m } => caps.push((*centre, *centre, *radius_m)),
+                CollisionShape::Cylinder { a, b, radius_m } => caps.push((*a, *b, *radius_m)),
             }
             for (a, b, radius_m) in caps {
                 if symmetric && (a.y.abs() > 1e-9 || b.y.abs() > 1e-9) {
@@ -122,7 +120,7 @@ impl LinkCapsule {
             let (a, b, radius_m) = bounding_capsule(&verts);
             out.push(Self { link, name: name.to_string(), a, b, radius_m });
         }
-        Ok(out)
+        out
     }
 
     /// The same capsule mirrored (y → −y in the link frame) onto another link.

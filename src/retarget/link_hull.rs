@@ -17,10 +17,14 @@ use parry3d_f64::query::gjk::{GJKResult, VoronoiSimplex};
 use parry3d_f64::shape::{Ball, ConvexPolyhedron, Cylinder, SupportMap};
 
 use super::RetargetError;
+use super::hull_cache::{HullCache, fnv1a};
 use crate::robot::CollisionShape;
 
 /// Cells per cube-map face side (even, so the y-mirror maps cells onto cells).
 const CELLS: usize = 8;
+
+/// Tag of the cached hull format (bump when `ClimbingHull` changes).
+const FORMAT: u64 = 0x4d494d49_48554c31; // "MIMIHUL1"
 
 /// The cube-map cell of a direction: face (major axis and sign), then two in-face indices.
 fn cell_of(d: Vector) -> usize {
@@ -92,6 +96,61 @@ impl ClimbingHull {
             })
             .collect();
         me
+    }
+
+    /// The hull of `points`, from the cache when it holds it (built and stored otherwise).
+    fn of_points(points: &[Vector], cache: Option<&HullCache>) -> Option<Self> {
+        let key = fnv1a([FORMAT, CELLS as u64, points.len() as u64].into_iter().chain(points.iter().flat_map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])));
+        if let Some(h) = cache.and_then(|c| c.load(key)).and_then(|b| Self::from_bytes(&b, points.len())) {
+            return Some(h);
+        }
+        let hull = Self::new(&ConvexPolyhedron::from_convex_hull(points)?);
+        if let Some(c) = cache {
+            c.store(key, &hull.to_bytes(points.len()));
+        }
+        Some(hull)
+    }
+
+    /// Little-endian: format tag, input vertex count, then each array as a length and its items.
+    fn to_bytes(&self, input_points: usize) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut word = |w: u64| out.extend_from_slice(&w.to_le_bytes());
+        word(FORMAT);
+        word(input_points as u64);
+        word(self.points.len() as u64);
+        for p in &self.points {
+            for c in [p.x, p.y, p.z] {
+                word(c.to_bits());
+            }
+        }
+        for list in [&self.first, &self.adjacent, &self.start] {
+            word(list.len() as u64);
+            for v in list.iter() {
+                word(*v as u64);
+            }
+        }
+        out
+    }
+
+    /// The inverse of `to_bytes`; None unless every size checks out.
+    fn from_bytes(bytes: &[u8], input_points: usize) -> Option<Self> {
+        let mut words = bytes.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")));
+        if bytes.len() % 8 != 0 || words.next()? != FORMAT || words.next()? != input_points as u64 {
+            return None;
+        }
+        let n = words.next()? as usize;
+        let mut points = Vec::with_capacity(n);
+        for _ in 0..n {
+            points.push(Vector::new(f64::from_bits(words.next()?), f64::from_bits(words.next()?), f64::from_bits(words.next()?)));
+        }
+        let mut list = |max: usize| -> Option<Vec<u32>> {
+            let len = words.next()? as usize;
+            let v: Vec<u32> = (0..len).map(|_| words.next().map(|w| w as u32)).collect::<Option<_>>()?;
+            v.iter().all(|x| (*x as usize) <= max).then_some(v)
+        };
+        let (first, adjacent, start) = (list(usize::MAX)?, list(n.saturating_sub(1))?, list(n.saturating_sub(1))?);
+        let consistent = first.len() == n + 1 && first.windows(2).all(|w| w[0] <= w[1]) && *first.last()? as usize == adjacent.len() && start.len() == 6 * CELLS * CELLS && n > 0;
+        consistent.then_some(Self { points, first, adjacent, start })
     }
 
     /// The same hull reflected y → −y, vertex numbering and graph kept.
@@ -210,7 +269,7 @@ pub struct PartContact {
 impl HullPart {
     /// Parts of one link from its collision elements; `symmetric` adds the mirror image (y → −y)
     /// of every element (centre links get a mirror-symmetric bound).
-    pub fn from_shapes(shapes: &[CollisionShape], symmetric: bool, link: &str) -> Result<Vec<HullPart>, RetargetError> {
+    pub fn from_shapes(shapes: &[CollisionShape], symmetric: bool, link: &str, cache: Option<&HullCache>) -> Result<Vec<HullPart>, RetargetError> {
         let flip = |v: &Vector3<f64>| Vector3::new(v.x, -v.y, v.z);
         let mut out = Vec::new();
         let mut points: Vec<Vector3<f64>> = Vec::new();
@@ -235,10 +294,10 @@ impl HullPart {
         }
         if points.len() >= 4 {
             let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();
-            let hull = ConvexPolyhedron::from_convex_hull(&pts).ok_or_else(|| RetargetError::Input {
+            let hull = ClimbingHull::of_points(&pts, cache).ok_or_else(|| RetargetError::Input {
                 reason: format!("link '{link}': its collision mesh ({} vertices) has no convex hull; fix: check the mesh file", points.len()),
             })?;
-            out.push(HullPart { link_from_part: Isometry3::identity(), shape: PartShape::Hull(ClimbingHull::new(&hull)), round: None });
+            out.push(HullPart { link_from_part: Isometry3::identity(), shape: PartShape::Hull(hull), round: None });
         }
         Ok(out)
     }
@@ -252,6 +311,13 @@ impl HullPart {
         // parry cylinders run along their local y
         let rot = UnitQuaternion::rotation_between(&Vector3::y(), &axis).unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
         HullPart { link_from_part: Isometry3::from_parts(Translation3::from((a + b) / 2.0), rot), shape: PartShape::Cylinder(Cylinder::new(axis.norm() / 2.0, r)), round: Some((a, b, r)) }
+    }
+
+    /// A hull part's vertices in the link frame (None for round parts): they bound the mesh as
+    /// well as all its vertices do, at a fraction of the count.
+    pub fn hull_vertices(&self) -> Option<Vec<Vector3<f64>>> {
+        let PartShape::Hull(h) = &self.shape else { return None };
+        Some(h.points.iter().map(|p| (self.link_from_part * nalgebra::Point3::new(p.x, p.y, p.z)).coords).collect())
     }
 
     /// The part reflected y → −y in the link frame (a right link from its left twin).
@@ -356,7 +422,7 @@ mod tests {
         let meshes = CollisionMeshes::load(&robot).unwrap();
         let mut out = Vec::new();
         for n in meshes.links_with_collision() {
-            for part in HullPart::from_shapes(&meshes.shapes(&n).unwrap(), false, &n).unwrap() {
+            for part in HullPart::from_shapes(&meshes.shapes(&n).unwrap(), false, &n, None).unwrap() {
                 if let PartShape::Hull(h) = part.shape {
                     out.push(h);
                 }
@@ -425,5 +491,30 @@ mod tests {
                 assert!((c.gap_m - cold.gap_m).abs() < TOL_M, "case {case}: start direction moved the gap: {} vs {}", c.gap_m, cold.gap_m);
             }
         }
+    }
+
+    /// A hull read back from the cache is the hull built from the vertices; a truncated or
+    /// foreign cache file is ignored and the hull rebuilt.
+    #[test]
+    fn cached_hulls_equal_built_ones_and_bad_cache_files_are_rebuilt() {
+        let paths = crate::project::ProjectPaths::discover().unwrap();
+        let robot = RobotConfig::load_named(&paths.robots_dir(), "unitree_g1").unwrap();
+        let meshes = CollisionMeshes::load(&robot).unwrap();
+        let CollisionShape::Points(verts) = meshes.shapes("torso_link").unwrap().remove(0) else { panic!("torso_link is a mesh") };
+        let pts: Vec<Vector> = verts.iter().map(|p| Vector::new(p.x, p.y, p.z)).collect();
+        let dir = tempfile::tempdir().unwrap();
+        let cache = HullCache::at(dir.path().to_path_buf());
+        let built = ClimbingHull::of_points(&pts, None).unwrap();
+        let same = |h: &ClimbingHull| h.points == built.points && h.first == built.first && h.adjacent == built.adjacent && h.start == built.start;
+        let first = ClimbingHull::of_points(&pts, Some(&cache)).unwrap();
+        let files: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().path()).collect();
+        assert_eq!(files.len(), 1, "one cache file per hull");
+        assert!(same(&first));
+        assert!(same(&ClimbingHull::of_points(&pts, Some(&cache)).unwrap()), "read back from the cache");
+        let bytes = std::fs::read(&files[0]).unwrap();
+        std::fs::write(&files[0], &bytes[..bytes.len() / 2]).unwrap();
+        assert!(ClimbingHull::from_bytes(&std::fs::read(&files[0]).unwrap(), pts.len()).is_none());
+        assert!(same(&ClimbingHull::of_points(&pts, Some(&cache)).unwrap()), "a truncated file is rebuilt");
+        assert!(ClimbingHull::from_bytes(&bytes, pts.len() + 1).is_none(), "another vertex count is refused");
     }
 }

@@ -3,6 +3,7 @@
 //! (`retargeter.rs`).
 
 mod collision_proxy;
+mod hull_cache;
 mod human_targets;
 mod ik_solver;
 mod link_hull;
@@ -11,6 +12,7 @@ mod retargeter;
 mod self_collision;
 
 pub use collision_proxy::LinkCapsule;
+pub use hull_cache::HullCache;
 pub use human_targets::{HumanFoot, HumanTargets};
 pub use ik_solver::{IkOutcome, IkSolver, IkState, IkTask, StepConstraint, StepConstraints};
 pub use retarget_error::RetargetError;

@@ -22,7 +22,7 @@ use super::collision_proxy::{LinkCapsule, closest_points};
 use super::link_hull::{HullPart, PartContact, WarmStart};
 use super::ik_solver::{IkState, StepConstraint, StepConstraints};
 use super::RetargetError;
-use crate::robot::{CollisionMeshes, LinkId, RobotModel};
+use crate::robot::{CollisionMeshes, CollisionShape, LinkId, RobotModel};
 
 /// One link's geometry: hull parts, capsule index range, and a bounding sphere (link frame).
 struct LinkGeom {
@@ -141,6 +141,7 @@ impl SelfCollisionModel {
                 names.push(t);
             }
         }
+        let cache = super::hull_cache::HullCache::from_env();
         // own geometry first, then the mirrored twins (exact reflections, vertex numbering kept)
         let mut built: std::collections::BTreeMap<String, (Vec<LinkCapsule>, Vec<HullPart>)> = Default::default();
         let sources: Vec<(String, Option<String>)> = names
@@ -155,7 +156,11 @@ impl SelfCollisionModel {
         for (name, source) in &sources {
             if source.is_none() {
                 let centre_link = !name.starts_with("left_") && !name.starts_with("right_");
-                built.insert(name.clone(), (LinkCapsule::fit(model, meshes, name, slices, centre_link)?, HullPart::from_shapes(&meshes.shapes(name)?, centre_link, name)?));
+                let shapes = meshes.shapes(name)?;
+                let parts = HullPart::from_shapes(&shapes, centre_link, name, cache.as_ref())?;
+                // capsules around the hulls' vertices (convex bounds of the hull bound the mesh)
+                let bounded: Vec<CollisionShape> = shapes.into_iter().filter(|s| !matches!(s, CollisionShape::Points(_))).chain(parts.iter().filter_map(HullPart::hull_vertices).map(CollisionShape::Points)).collect();
+                built.insert(name.clone(), (LinkCapsule::fit(model.link_id(name)?, name, &bounded, slices, centre_link), parts));
             }
         }
         for (name, source) in &sources {

@@ -16,17 +16,19 @@ pub enum CollisionShape {
     Cylinder { a: Vector3<f64>, b: Vector3<f64>, radius_m: f64 },
 }
 
-/// The URDF's collision elements, parsed once; vertices are read per link on demand.
+/// The URDF's collision elements, parsed once; each mesh file's vertices are read once, on demand.
 pub struct CollisionMeshes {
     model_dir: std::path::PathBuf,
     robot: urdf_rs::Robot,
+    /// Vertices of each mesh file read so far (file frame, unscaled).
+    files: std::cell::RefCell<std::collections::HashMap<std::path::PathBuf, std::rc::Rc<Vec<Vector3<f64>>>>>,
 }
 
 impl CollisionMeshes {
     pub fn load(config: &RobotConfig) -> Result<Self, RobotError> {
         let urdf_path = config.urdf_path();
         let robot = urdf_rs::read_file(&urdf_path).map_err(|e| RobotError::UrdfParse { path: urdf_path.clone(), reason: e.to_string() })?;
-        Ok(Self { model_dir: config.model_dir(), robot })
+        Ok(Self { model_dir: config.model_dir(), robot, files: Default::default() })
     }
 
     /// Names of the links that have at least one collision element, in URDF order.
@@ -48,7 +50,7 @@ impl CollisionMeshes {
             out.push(match &c.geometry {
                 urdf_rs::Geometry::Mesh { filename, scale } => {
                     let path = self.model_dir.join(filename.trim_start_matches("package://"));
-                    CollisionShape::Points(read_obj_vertices(&path, scale.map(|v| Vector3::new(v[0], v[1], v[2])), o)?)
+                    CollisionShape::Points(self.placed_vertices(&path, scale.map(|v| Vector3::new(v[0], v[1], v[2])), o)?)
                 }
                 urdf_rs::Geometry::Sphere { radius } => CollisionShape::Sphere { centre: at(0.0, 0.0, 0.0), radius_m: *radius },
                 // URDF cylinders run along their local z
@@ -83,23 +85,36 @@ impl CollisionMeshes {
         for c in &l.collision {
             let urdf_rs::Geometry::Mesh { filename, scale } = &c.geometry else { continue };
             let path = self.model_dir.join(filename.trim_start_matches("package://"));
-            out.extend(read_obj_vertices(&path, scale.map(|v| Vector3::new(v[0], v[1], v[2])), &c.origin)?);
+            out.extend(self.placed_vertices(&path, scale.map(|v| Vector3::new(v[0], v[1], v[2])), &c.origin)?);
         }
         Ok(out)
     }
 }
 
-/// The `v` lines of an OBJ file, scaled and placed by the collision origin.
-fn read_obj_vertices(path: &std::path::Path, scale: Option<Vector3<f64>>, o: &urdf_rs::Pose) -> Result<Vec<Vector3<f64>>, RobotError> {
+impl CollisionMeshes {
+    /// A mesh file's vertices (read once per file), scaled and placed by the collision origin.
+    fn placed_vertices(&self, path: &std::path::Path, scale: Option<Vector3<f64>>, o: &urdf_rs::Pose) -> Result<Vec<Vector3<f64>>, RobotError> {
+        let cached = self.files.borrow().get(path).cloned();
+        let raw = match cached {
+            Some(v) => v,
+            None => {
+                let v = std::rc::Rc::new(read_obj_vertices(path)?);
+                self.files.borrow_mut().insert(path.to_path_buf(), v.clone());
+                v
+            }
+        };
+        let s = scale.unwrap_or(Vector3::new(1.0, 1.0, 1.0));
+        let link_from_mesh = Isometry3::from_parts(Translation3::new(o.xyz[0], o.xyz[1], o.xyz[2]), UnitQuaternion::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]));
+        Ok(raw.iter().map(|v| (link_from_mesh * Point3::new(v.x * s.x, v.y * s.y, v.z * s.z)).coords).collect())
+    }
+}
+
+/// The `v` lines of an OBJ file (file frame, unscaled).
+fn read_obj_vertices(path: &std::path::Path) -> Result<Vec<Vector3<f64>>, RobotError> {
     if path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) != Some("obj".into()) {
         return Err(RobotError::UrdfStructure { path: path.to_path_buf(), reason: "only OBJ collision meshes are read".into() });
     }
     let text = std::fs::read_to_string(path).map_err(|e| RobotError::UrdfParse { path: path.to_path_buf(), reason: e.to_string() })?;
-    let s = scale.unwrap_or(Vector3::new(1.0, 1.0, 1.0));
-    let link_from_mesh = Isometry3::from_parts(
-        Translation3::new(o.xyz[0], o.xyz[1], o.xyz[2]),
-        UnitQuaternion::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]),
-    );
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let mut w = line.split_whitespace();
@@ -113,7 +128,7 @@ fn read_obj_vertices(path: &std::path::Path, scale: Option<Vector3<f64>>, o: &ur
         if v.len() != 3 {
             return Err(RobotError::UrdfParse { path: path.to_path_buf(), reason: format!("line {}: a vertex needs 3 numbers", i + 1) });
         }
-        out.push((link_from_mesh * Point3::new(v[0] * s.x, v[1] * s.y, v[2] * s.z)).coords);
+        out.push(Vector3::new(v[0], v[1], v[2]));
     }
     Ok(out)
 }
