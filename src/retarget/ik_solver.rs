@@ -328,7 +328,20 @@ impl IkSolver {
         let mut jte = DVector::<f64>::zeros(cols);
         let mut h = DMatrix::<f64>::zeros(cols, cols);
         let mut g = DVector::<f64>::zeros(cols);
-        let mut nz: Vec<usize> = Vec::with_capacity(cols);
+        // each task's rows and columns (the root's 6 and its link's chain, sorted: the upper
+        // triangle of JᵀJ is then a < b)
+        let mut task_rows = Vec::with_capacity(tasks.len());
+        let mut task_cols: Vec<Vec<usize>> = Vec::with_capacity(tasks.len());
+        let mut first_row = 0;
+        for t in tasks {
+            let n_rows = 3 + if t.target_rotation.is_some() { 3 } else { 0 };
+            task_rows.push((first_row, n_rows));
+            first_row += n_rows;
+            let mut c: Vec<usize> = (0..6).chain(model.chain_joints(t.link).into_iter().map(|j| 6 + j)).collect();
+            c.sort_unstable();
+            task_cols.push(c);
+        }
+        let mut row_buf: Vec<f64> = Vec::with_capacity(cols);
         loop {
             let converged = iterations >= self.max_iterations || (pmax < self.tolerance_m && rmax < self.tolerance_rad && violated <= self.violation_tolerance_m);
             // the iterations have nothing more to do on these rows
@@ -351,20 +364,28 @@ impl IkSolver {
                     state_difference(state, &x_ref, &mut moved_from_ref);
                     cons.extend(linear.iter().map(|r| StepConstraint { a: r.a.clone(), b: r.b - r.a.dot(&moved_from_ref) }));
                 }
-                // JᵀJ and Jᵀe over each row's non-zero columns only (a task touches the root and
-                // its own chain: ≤ 16 of the 35 columns)
+                // JᵀJ (upper triangle, then mirrored) and Jᵀe over each task's columns only: the
+                // root and its own chain, ≤ 16 of the 35
                 jtj.fill(0.0);
                 jte.fill(0.0);
-                for r in 0..rows {
-                    nz.clear();
-                    nz.extend((0..cols).filter(|&c| jac[(r, c)] != 0.0));
-                    let e = err[r];
-                    for &a in &nz {
-                        let ja = jac[(r, a)];
-                        jte[a] += ja * e;
-                        for &b in &nz {
-                            jtj[(a, b)] += ja * jac[(r, b)];
+                for (t, (first_row, n_rows)) in task_rows.iter().enumerate() {
+                    let cols_t = &task_cols[t];
+                    for r in *first_row..first_row + n_rows {
+                        let e = err[r];
+                        row_buf.clear();
+                        row_buf.extend(cols_t.iter().map(|&c| jac[(r, c)]));
+                        for (u, &a) in cols_t.iter().enumerate() {
+                            let ja = row_buf[u];
+                            jte[a] += ja * e;
+                            for (v, &b) in cols_t.iter().enumerate().skip(u) {
+                                jtj[(a, b)] += ja * row_buf[v];
+                            }
                         }
+                    }
+                }
+                for a in 0..cols {
+                    for b in 0..a {
+                        jtj[(a, b)] = jtj[(b, a)];
                     }
                 }
                 // active set: freeze joints at a limit whose step would leave the box

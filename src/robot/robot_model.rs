@@ -105,6 +105,19 @@ impl RobotModel {
         })
     }
 
+    /// The actuated joints that move `link` (its chain up to the root), in no particular order.
+    pub fn chain_joints(&self, link: LinkId) -> Vec<usize> {
+        let mut out = Vec::new();
+        let mut at = Some(link);
+        while let Some(l) = at {
+            if let Some(j) = self.links[l].joint {
+                out.push(j);
+            }
+            at = self.links[l].parent;
+        }
+        out
+    }
+
     /// The actuated joints (indices) on the tree path between two links: the joints whose angles
     /// change the links' relative pose.
     pub fn joints_between(&self, a: LinkId, b: LinkId) -> Vec<usize> {
