@@ -111,17 +111,16 @@ fn rotation_error(target: &UnitQuaternion<f64>, current: &UnitQuaternion<f64>) -
     (target * current.inverse()).scaled_axis()
 }
 
-/// Weighted task errors (and, when `jac` is given, their Jacobian rows) at a state.
+/// Weighted task errors (and, when `jac` is given, their Jacobian rows) at a state, after FK
+/// into `poses` (see `evaluate_at` for poses already at the state).
 /// Returns (largest position error, largest rotation error) over tasks with a non-zero weight.
-fn evaluate(
-    model: &RobotModel,
-    state: &IkState,
-    tasks: &[IkTask],
-    poses: &mut [Isometry3<f64>],
-    err: &mut DVector<f64>,
-    mut jac: Option<&mut DMatrix<f64>>,
-) -> (f64, f64) {
+fn evaluate(model: &RobotModel, state: &IkState, tasks: &[IkTask], poses: &mut [Isometry3<f64>], err: &mut DVector<f64>, jac: Option<&mut DMatrix<f64>>) -> (f64, f64) {
     model.forward_kinematics_into(&state.world_from_root, &state.q, poses).expect("state has dof joints");
+    evaluate_at(model, state, tasks, poses, err, jac)
+}
+
+/// [`evaluate`] with `poses` already the state's link poses.
+fn evaluate_at(model: &RobotModel, state: &IkState, tasks: &[IkTask], poses: &[Isometry3<f64>], err: &mut DVector<f64>, mut jac: Option<&mut DMatrix<f64>>) -> (f64, f64) {
     let cols = 6 + model.dof();
     let mut r = 0;
     let (mut pmax, mut rmax) = (0.0f64, 0.0f64);
@@ -194,19 +193,20 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
 /// some λ would turn negative. S_PP gets a 1e-10 relative ridge, so rows that depend on each
 /// other (more rows than joints, or a patch's corners) cannot make it singular; H⁻¹aᵢ is only
 /// computed for rows that enter P. Frozen joint columns are zeroed in the rows.
-fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, cons: &[StepConstraint], frozen: &[bool]) -> DVector<f64> {
-    let m = cons.len();
-    let mut a: Vec<DVector<f64>> = Vec::with_capacity(m);
-    for c in cons {
-        let mut ai = c.a.clone();
+fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool]) -> DVector<f64> {
+    let m = rows.len();
+    // Δ₀ and every H⁻¹aᵢ are zero in the frozen columns, so aᵢ·Δ needs no mask; H⁻¹aᵢ does
+    let masked = |i: usize| -> DVector<f64> {
+        let mut ai = rows[i].a.clone();
         for (k, f) in frozen.iter().enumerate() {
             if *f {
                 ai[6 + k] = 0.0;
             }
         }
-        a.push(ai);
-    }
-    let movable: Vec<bool> = a.iter().map(|ai| ai.norm_squared() > 1e-12).collect();
+        ai
+    };
+    let movable: Vec<bool> = rows.iter().map(|r| (0..r.a.len()).filter(|&c| c < 6 || !frozen[c - 6]).map(|c| r.a[c] * r.a[c]).sum::<f64>() > 1e-12).collect();
+    let a: Vec<&DVector<f64>> = rows.iter().map(|r| &r.a).collect();
     let mut y: Vec<Option<DVector<f64>>> = vec![None; m];
     let mut lambda = vec![0.0f64; m];
     let mut positive: Vec<usize> = Vec::new();
@@ -217,19 +217,19 @@ fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, cons: &[Step
         // the most violated row outside P
         let worst = (0..m)
             .filter(|i| movable[*i] && !positive.contains(i))
-            .map(|i| (i, cons[i].b - a[i].dot(&delta)))
+            .map(|i| (i, b[i] - a[i].dot(&delta)))
             .filter(|(_, w)| *w > TOL)
             .max_by(|x, y| x.1.total_cmp(&y.1));
         let Some((entering, _)) = worst else { break };
         positive.push(entering);
-        y[entering] = Some(ch.solve(&a[entering]));
+        y[entering] = Some(ch.solve(&masked(entering)));
         // inner loop: the unconstrained λ over P, stepping back while some turn non-positive
         loop {
             let k = positive.len();
             let mut s = DMatrix::<f64>::zeros(k, k);
             let mut r = DVector::<f64>::zeros(k);
             for (u, &i) in positive.iter().enumerate() {
-                r[u] = cons[i].b - a[i].dot(delta0);
+                r[u] = b[i] - a[i].dot(delta0);
                 for (v, &j) in positive.iter().enumerate() {
                     s[(u, v)] = a[i].dot(y[j].as_ref().expect("rows in P have H⁻¹a"));
                 }
@@ -322,7 +322,7 @@ impl IkSolver {
         let mut cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
         let mut exact_violation = None;
         let mut iterations = 0;
-        let mut cons = Vec::new();
+        let mut cons_b: Vec<f64> = Vec::new();
         // buffers reused by every iteration
         let mut jtj = DMatrix::<f64>::zeros(cols, cols);
         let mut jte = DVector::<f64>::zeros(cols);
@@ -359,10 +359,10 @@ impl IkSolver {
                     }
                 }
                 // the rows at this iterate: a·Δ ≥ b − a·(x − x_ref)
-                cons.clear();
+                cons_b.clear();
                 if !linear.is_empty() {
                     state_difference(state, &x_ref, &mut moved_from_ref);
-                    cons.extend(linear.iter().map(|r| StepConstraint { a: r.a.clone(), b: r.b - r.a.dot(&moved_from_ref) }));
+                    cons_b.extend(linear.iter().map(|r| r.b - r.a.dot(&moved_from_ref)));
                 }
                 // JᵀJ (upper triangle, then mirrored) and Jᵀe over each task's columns only: the
                 // root and its own chain, ≤ 16 of the 35
@@ -411,8 +411,8 @@ impl IkSolver {
                     }
                     let Some(ch) = h.clone().cholesky() else { break };
                     delta = ch.solve(&g);
-                    if !cons.is_empty() {
-                        delta = constrained_step(&ch, &delta, &cons, &frozen);
+                    if !linear.is_empty() {
+                        delta = constrained_step(&ch, &delta, &linear, &cons_b, &frozen);
                     }
                     let mut changed = false;
                     for k in 0..n {
@@ -446,6 +446,7 @@ impl IkSolver {
                     }
                     alpha *= 0.5;
                 }
+                let poses_at_trial = accepted.is_some();
                 let stalled = match accepted {
                     Some((next, c, v)) => {
                         let moved = alpha * delta.amax();
@@ -459,7 +460,8 @@ impl IkSolver {
                     }
                     None => true,
                 };
-                (pmax, rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
+                // an accepted trial was the last one evaluated: `poses` are at the new state
+                (pmax, rmax) = if poses_at_trial { evaluate_at(model, state, tasks, &poses, &mut err, Some(&mut jac)) } else { evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac)) };
                 done = stalled;
                 if !stalled {
                     continue;
