@@ -284,12 +284,13 @@ impl IkSolver {
     }
 
     /// [`solve`](Self::solve) with inequality constraints (module doc). The constraints are
-    /// linearised once at the start, as rows a·(x − x_ref) ≥ b about that iterate x_ref, and the
-    /// iterations (steps and line search, merit cost + ρ·Σ max(0, b − a·(x − x_ref))) work on
-    /// those rows alone; when they have converged the exact violation is measured, and if it is
-    /// over `violation_tolerance_m` the rows are linearised again there and the iterations go on
-    /// (an outer loop of sequential linearisation: one exact collision pass per outer step
-    /// instead of one per trial point).
+    /// linearised at the start, as rows a·(x − x_ref) ≥ b about that iterate x_ref; each step is
+    /// the QP on those rows, and the line search's merit (cost + ρ·violation) takes the
+    /// violation from `StepConstraints::violation_near` (the rows where they still stand for the
+    /// constraint, exact queries elsewhere). The rows are linearised again when the constraints
+    /// say they are stale, and when the iterations have converged while the exact violation is
+    /// still over `violation_tolerance_m`: sequential linearisation, with a few exact passes per
+    /// solve instead of one per trial point.
     pub fn solve_constrained(&self, model: &RobotModel, state: &mut IkState, tasks: &[IkTask], posture: &[f64], constraints: Option<&dyn StepConstraints>) -> IkOutcome {
         let n = model.dof();
         let cols = 6 + n;
