@@ -44,7 +44,7 @@ struct LinkPair {
     /// What the pair's last hull query found (a warm start for the next).
     warm: WarmStart,
     /// A lower bound on the gap at the last hull query and b's pose in a's frame then: while b
-    /// has moved by δ ≤ |Δt| + θ·reach_b since, the gap is still ≥ bound − δ (no query needed).
+    /// has moved by δ ≤ |Δt| + 2 sin(θ/2)·reach_b since, the gap is still ≥ bound − δ (no query needed).
     last: Cell<Option<(f64, Isometry3<f64>)>>,
 }
 
@@ -78,6 +78,12 @@ pub struct SelfCollisionModel {
 /// (m): a quarter of the default 2 cm band; the rows' error is second order in it.
 const LINEAR_TRUST_M: f64 = 0.005;
 
+/// ‖R₁ − R₀‖ = 2 sin(θ/2) = 2|imag(q₁q₀⁻¹)| for the rotation θ between them: how far a point at
+/// unit distance from the origin moves (no trigonometry).
+fn chord(q1: &nalgebra::UnitQuaternion<f64>, q0: &nalgebra::UnitQuaternion<f64>) -> f64 {
+    2.0 * (q1 * q0.inverse()).imag().norm()
+}
+
 /// One pair's (or floor link's) rows from the last linearisation, with its pose then.
 struct Record {
     pair: Option<usize>,
@@ -88,6 +94,8 @@ struct Record {
     pose_then: Isometry3<f64>,
     /// Reach of b's geometry (of the floor link's) from its origin (m).
     reach_m: f64,
+    /// Gap minus clearance at the linearisation (m; the smallest of its contacts).
+    slack_m: f64,
 }
 
 /// The last linearisation, indexed by pair and by floor link.
@@ -313,7 +321,7 @@ impl SelfCollisionModel {
         }
         let a_from_b = poses[ga.link].inverse() * poses[gb.link];
         if let Some((bound, then)) = pair.last.get() {
-            let moved = (a_from_b.translation.vector - then.translation.vector).norm() + (a_from_b.rotation * then.rotation.inverse()).angle() * gb.reach_m;
+            let moved = (a_from_b.translation.vector - then.translation.vector).norm() + chord(&a_from_b.rotation, &then.rotation) * gb.reach_m;
             if bound - moved >= within {
                 return None;
             }
@@ -380,7 +388,7 @@ impl SelfCollisionModel {
     }
 
     /// How far a linearised pair (or floor link) has moved since its linearisation (m): b's
-    /// translation in a's frame + its rotation × b's reach (a floor link: in the world).
+    /// translation in a's frame + the chord of its rotation × b's reach (a floor link: in the world).
     fn moved_since(&self, rec: &Record, poses: &[Isometry3<f64>]) -> f64 {
         let now = match rec.pair {
             Some(k) => {
@@ -389,7 +397,7 @@ impl SelfCollisionModel {
             }
             None => poses[self.links[rec.a].link],
         };
-        (now.translation.vector - rec.pose_then.translation.vector).norm() + (now.rotation * rec.pose_then.rotation.inverse()).angle() * rec.reach_m
+        (now.translation.vector - rec.pose_then.translation.vector).norm() + chord(&now.rotation, &rec.pose_then.rotation) * rec.reach_m
     }
 
     /// One pass over every pair at a pose: the total violation, the deepest overlap (gap < 0),
@@ -513,7 +521,10 @@ impl StepConstraints for SelfCollisionModel {
                 None => &mut lin.floor_record[n.a],
             };
             match *slot {
-                Some(r) => lin.records[r].rows.extend(rows),
+                Some(r) => {
+                    lin.records[r].rows.extend(rows);
+                    lin.records[r].slack_m = lin.records[r].slack_m.min(n.contact.gap_m - n.clearance_m);
+                }
                 None => {
                     let pose_then = match n.pair {
                         Some(_) => poses[self.links[n.a].link].inverse() * poses[self.links[n.b].link],
@@ -521,7 +532,7 @@ impl StepConstraints for SelfCollisionModel {
                     };
                     let reach_m = self.links[n.b].reach_m;
                     *slot = Some(lin.records.len());
-                    lin.records.push(Record { pair: n.pair, a: n.a, rows, pose_then, reach_m });
+                    lin.records.push(Record { pair: n.pair, a: n.a, rows, pose_then, reach_m, slack_m: n.contact.gap_m - n.clearance_m });
                 }
             }
         }
@@ -556,9 +567,14 @@ impl StepConstraints for SelfCollisionModel {
     }
 
     /// Whether a linearised pair has moved past `LINEAR_TRUST_M` (time to linearise again).
+    /// Only a pair that could now be within `LINEAR_TRUST_M` of its clearance counts: the rows
+    /// of one still clearly apart do not bind, and `violation_near` queries it exactly.
     fn stale(&self, poses: &[Isometry3<f64>]) -> bool {
         let lin = self.linearisation.borrow();
-        lin.records.iter().any(|r| self.moved_since(r, poses) >= LINEAR_TRUST_M)
+        lin.records.iter().any(|r| {
+            let moved = self.moved_since(r, poses);
+            moved >= LINEAR_TRUST_M && r.slack_m - moved < LINEAR_TRUST_M
+        })
     }
 
     /// Σ max(0, clearance − gap) over pairs and floor links (m).
