@@ -292,10 +292,24 @@ impl IkSolver {
     /// still over `violation_tolerance_m`: sequential linearisation, with a few exact passes per
     /// solve instead of one per trial point.
     pub fn solve_constrained(&self, model: &RobotModel, state: &mut IkState, tasks: &[IkTask], posture: &[f64], constraints: Option<&dyn StepConstraints>) -> IkOutcome {
+        self.solve_within(model, state, tasks, posture, constraints, None)
+    }
+
+    /// [`solve_constrained`](Self::solve_constrained) with each joint also kept inside a box of
+    /// its own, `bounds` = (lower, upper) (rad; intersected with the joint limits): the
+    /// retarget's per-frame velocity box.
+    pub fn solve_within(&self, model: &RobotModel, state: &mut IkState, tasks: &[IkTask], posture: &[f64], constraints: Option<&dyn StepConstraints>, bounds: Option<(&[f64], &[f64])>) -> IkOutcome {
         let n = model.dof();
         let cols = 6 + n;
         let rows: usize = tasks.iter().map(|t| 3 + if t.target_rotation.is_some() { 3 } else { 0 }).sum();
-        let (lo, hi): (Vec<f64>, Vec<f64>) = model.joints.iter().map(|j| (j.limits.lower_rad, j.limits.upper_rad)).unzip();
+        let (mut lo, mut hi): (Vec<f64>, Vec<f64>) = model.joints.iter().map(|j| (j.limits.lower_rad, j.limits.upper_rad)).unzip();
+        if let Some((blo, bhi)) = bounds {
+            for k in 0..n {
+                // an empty intersection keeps the joint limits' side nearest the box
+                lo[k] = lo[k].max(blo[k]).min(hi[k]);
+                hi[k] = hi[k].min(bhi[k]).max(lo[k]);
+            }
+        }
         for (k, q) in state.q.iter_mut().enumerate() {
             *q = q.clamp(lo[k], hi[k]);
         }

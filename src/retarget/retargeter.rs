@@ -4,7 +4,8 @@
 //! (1) root and end effectors: pelvis pose, feet (sole centre and orientation; flat and planted
 //! while the human foot is in contact), hands; (2) the same tasks ×`stage1_weight_in_stage2`
 //! plus hips, knees, shoulders, elbows and the torso orientation. Joint limits are hard (the
-//! solver's box). Targets: human positions relative to the human's floor level, scaled by
+//! solver's box), and so are the URDF velocity limits (a ±limit·dt box about the previous
+//! frame). Targets: human positions relative to the human's floor level, scaled by
 //! s = robot leg length / human leg length (arms relative to the shoulder by the arm ratio);
 //! the root corresponds at the hip centre. After IK no sole point is below z = 0.
 
@@ -31,7 +32,8 @@ pub struct RetargetStats {
     /// Largest stage-1 position-task error increase caused by stage 2 (m), and frames over the tolerance.
     pub stage1_drift_max_m: f64,
     pub stage1_drift_frames: usize,
-    /// Frames where some joint moves faster than its URDF velocity limit.
+    /// Frames where some joint moves faster than its URDF velocity limit (the solve's velocity box
+    /// keeps this empty; it is measured, not assumed).
     pub velocity_limit_frames: Vec<usize>,
     /// Frames where some joint moves faster than `retarget.joint_speed_cap_rad_s`, and those of
     /// them where no human limb segment turns that fast (in the world or relative to its parent)
@@ -332,7 +334,14 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // the first frame starts from the standing pose, far from the human's: give it 10× the
         // iterations, or the next frames would still be converging (joint-speed spikes)
         let solver_f = if f == 0 { &first_frame } else { &solver };
-        let o1 = solver_f.solve(model, &mut st, &stage1, &posture);
+        // joint speeds stay within the URDF velocity limits: a box of ±limit·dt about the
+        // previous frame (hard, like the position limits)
+        let velocity_box: Option<(Vec<f64>, Vec<f64>)> = previous.as_ref().map(|_| {
+            let dt = 1.0 / human.fps;
+            model.joints.iter().zip(&posture_base.q).map(|(j, q)| (q - (1.0 - 1e-9) * j.limits.velocity_rad_per_s * dt, q + (1.0 - 1e-9) * j.limits.velocity_rad_per_s * dt)).unzip()
+        });
+        let bounds = velocity_box.as_ref().map(|(l, h)| (l.as_slice(), h.as_slice()));
+        let o1 = solver_f.solve_within(model, &mut st, &stage1, &posture, None, bounds);
         let err1 = task_errors(model, &st, &stage1, &mut poses);
         let mut both: Vec<IkTask> = stage1
             .iter()
@@ -342,7 +351,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve)
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         collision.prepare(&poses, 0.1);
-        let mut o2 = solver_f.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
+        let mut o2 = solver_f.solve_within(model, &mut st, &both, &posture, Some(&collision), bounds);
         collision.release();
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut summary = collision.summary(&poses, 0.001);
@@ -350,7 +359,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             // two hulls (or a hull and the floor) still overlap when the iterations ran out: keep
             // iterating, over every pair, with 4× the iterations (a pair inside its clearance but
             // still apart is left as it is: the clearance is a buffer, not contact)
-            let first = repair.solve_constrained(model, &mut st, &both, &posture, Some(&collision));
+            let first = repair.solve_within(model, &mut st, &both, &posture, Some(&collision), bounds);
             o2.iterations += first.iterations;
             repaired_frames.push(f);
             model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
@@ -361,7 +370,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                 // were apart (self-collision does not depend on the root), and keep that if it
                 // overlaps less
                 let mut again = IkState { world_from_root: st.world_from_root, q: posture_base.q.clone() };
-                let o = repair.solve_constrained(model, &mut again, &both, &posture, Some(&collision));
+                let o = repair.solve_within(model, &mut again, &both, &posture, Some(&collision), bounds);
                 o2.iterations += o.iterations;
                 model.forward_kinematics_into(&again.world_from_root, &again.q, &mut poses)?;
                 let second = collision.summary(&poses, 0.001);

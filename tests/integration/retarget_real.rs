@@ -133,6 +133,28 @@ fn a_retargeted_walk_keeps_planted_feet_on_the_floor_within_the_limits() {
     assert!(s.contact_frames[0] > 40 && s.contact_frames[1] > 40, "{:?}", s.contact_frames);
 }
 
+/// A kick whose human leg turns faster than the G1's hips can (the unbounded solve reached
+/// 70 rad/s there) is retargeted within every URDF velocity limit, as the validator measures.
+#[test]
+fn a_retargeted_kick_stays_within_the_urdf_velocity_limits() {
+    let out = retarget(&bandai("dataset-1_kick_normal_001.bvh"));
+    let model = crate::common::g1_model();
+    let dt = 1.0 / out.motion.fps;
+    let mut worst = 0.0f64;
+    for f in 1..out.motion.n_frames() {
+        for (j, joint) in model.joints.iter().enumerate() {
+            worst = worst.max((out.motion.q[f][j] - out.motion.q[f - 1][j]).abs() / dt / joint.limits.velocity_rad_per_s);
+        }
+    }
+    let config = Config::default();
+    let v = Validator::open(&crate::common::paths(), &config).unwrap();
+    let m = v.run(&out.motion, &config.validate, 0).unwrap().metrics;
+    println!("kick: fastest joint at {:.3} of its limit; validator velocity violations {}", worst, m.joint_velocity_violations.count);
+    assert!(worst <= 1.0 + 1e-9, "a joint moved at {worst} of its limit");
+    assert_eq!(m.joint_velocity_violations.count, 0);
+    assert!(out.stats.velocity_limit_frames.is_empty(), "{:?}", out.stats.velocity_limit_frames);
+}
+
 #[test]
 fn retarget_writes_both_csv_layouts_and_refuses_bad_input_with_exit_2() {
     let dir = tempfile::tempdir().unwrap();
