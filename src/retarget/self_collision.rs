@@ -11,8 +11,12 @@
 //! phases that skip the hull query for pairs that are far apart.
 //!
 //! Linearisation, per pair within clearance + `band_m` (closest points p on A, q on B, unit
-//! n from B toward A): gap(x + Δ) ≈ gap + nᵀ(J_A(p) − J_B(q))Δ ≥ clearance, i.e. the step row
-//! a = nᵀ(J_A(p) − J_B(q)) with a·Δ ≥ clearance − gap; for the floor, a = e_zᵀ J(p_low).
+//! n from A toward B): gap(x + Δ) ≈ gap + nᵀ(J_B(q) − J_A(p))Δ ≥ clearance, i.e. the step row
+//! a = nᵀ(J_B(q) − J_A(p)) with a·Δ ≥ clearance − gap, plus the same row for each corner v of
+//! A's contact patch against B's support plane (gap_v = n·(q − v)) and of B's against A's; for
+//! the floor, a = e_zᵀ J(p_low). The last linearisation is kept: `violation_near` judges a pair
+//! that has moved < `LINEAR_TRUST_M` since by its rows and every other pair by hull queries,
+//! and `stale` says when a pair may have moved near its clearance (time to linearise again).
 
 use std::cell::Cell;
 
