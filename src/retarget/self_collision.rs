@@ -330,14 +330,18 @@ impl SelfCollisionModel {
                 return None;
             }
         }
-        let caps_near = ga.capsules.clone().any(|x| {
-            gb.capsules.clone().any(|y| {
+        // the capsules contain the hulls, so their gap bounds the hulls' from below; a pair they
+        // show apart keeps that bound for the motion test of the next queries
+        let mut caps_gap = f64::INFINITY;
+        for x in ga.capsules.clone() {
+            for y in gb.capsules.clone() {
                 let ((a0, a1), (b0, b1)) = (&w.ends[x], &w.ends[y]);
                 let (p, q) = closest_points(a0, a1, b0, b1);
-                (p - q).norm() - self.capsules[x].radius_m - self.capsules[y].radius_m < within
-            })
-        });
-        if !caps_near {
+                caps_gap = caps_gap.min((p - q).norm() - self.capsules[x].radius_m - self.capsules[y].radius_m);
+            }
+        }
+        if caps_gap >= within {
+            pair.last.set(Some((caps_gap, a_from_b)));
             return None;
         }
         let (best, bound) = self.hull_contact(i, j, poses, within, &pair.warm);
