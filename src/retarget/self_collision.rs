@@ -220,8 +220,8 @@ impl SelfCollisionModel {
                 if model.links[li].parent == Some(lj) || model.links[lj].parent == Some(li) {
                     continue;
                 }
-                let guess = WarmStart::default();
-                let clearance_m = match me.hull_contact(i, j, &zero, 2.0 * margin_m, &guess).0.map(|c| c.gap_m) {
+                let warm = WarmStart::default();
+                let clearance_m = match me.hull_contact(i, j, &zero, 2.0 * margin_m, &warm).0.map(|c| c.gap_m) {
                     Some(g) if g <= 0.0 => continue,
                     Some(g) => margin_m.min(g / 2.0),
                     None => margin_m,
@@ -244,7 +244,7 @@ impl SelfCollisionModel {
                             rest_k /= steps;
                         }
                         model.forward_kinematics_into(&Isometry3::translation(0.0, 0.0, 1.0), &q, &mut poses)?;
-                        if let Some(c) = me.hull_contact(i, j, &poses, 2.0 * margin_m, &guess).0 {
+                        if let Some(c) = me.hull_contact(i, j, &poses, 2.0 * margin_m, &warm).0 {
                             closest = closest.min(c.gap_m);
                         }
                     }
@@ -294,14 +294,14 @@ impl SelfCollisionModel {
 
     /// The closest contact of two links' hull parts, if any is nearer than `within` (no broad phase).
     /// With it, a lower bound on the gap (m): the contact's gap, or the parts' separations.
-    fn hull_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], within: f64, guess: &WarmStart) -> (Option<PartContact>, f64) {
+    fn hull_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], within: f64, warm: &WarmStart) -> (Option<PartContact>, f64) {
         let (ga, gb) = (&self.links[i], &self.links[j]);
         let (ta, tb) = (&poses[ga.link], &poses[gb.link]);
         let mut best: Option<PartContact> = None;
         let mut bound = f64::INFINITY;
         for pa in &ga.parts {
             for pb in &gb.parts {
-                match pa.contact(ta, pb, tb, within, guess) {
+                match pa.contact(ta, pb, tb, within, warm) {
                     Ok(c) => {
                         bound = bound.min(c.gap_m);
                         if c.gap_m < within && best.is_none_or(|b| c.gap_m < b.gap_m) {
@@ -552,25 +552,21 @@ impl StepConstraints for SelfCollisionModel {
     fn violation_near(&self, poses: &[Isometry3<f64>], moved: &DVector<f64>) -> f64 {
         let lin = self.linearisation.borrow();
         let mut v = 0.0;
-        let mut by_rows = |rec: Option<&usize>| -> bool {
-            let Some(&r) = rec else { return false };
-            let rec = &lin.records[r];
-            if self.moved_since(rec, poses) >= LINEAR_TRUST_M {
-                return false;
-            }
-            v += rec.rows.iter().map(|row| (row.b - row.a.dot(moved)).max(0.0)).sum::<f64>();
-            true
-        };
-        let mut skip_pairs = vec![false; self.pairs.len()];
-        let mut skip_floor = vec![false; self.links.len()];
-        for (k, r) in lin.pair_record.iter().enumerate() {
-            skip_pairs[k] = by_rows(r.as_ref());
-        }
-        for (l, r) in lin.floor_record.iter().enumerate() {
-            skip_floor[l] = by_rows(r.as_ref());
-        }
+        // per record: judged by its rows (and their violation added) or not
+        let judged: Vec<bool> = lin
+            .records
+            .iter()
+            .map(|rec| {
+                let near_then = self.moved_since(rec, poses) < LINEAR_TRUST_M;
+                if near_then {
+                    v += rec.rows.iter().map(|row| (row.b - row.a.dot(moved)).max(0.0)).sum::<f64>();
+                }
+                near_then
+            })
+            .collect();
+        let by_rows = |slot: Option<&Option<usize>>| slot.copied().flatten().is_some_and(|r| judged[r]);
         let mut exact = 0.0;
-        self.near_where(poses, 0.0, |k| !skip_pairs[k], |l| !skip_floor[l], |n| exact += (n.clearance_m - n.contact.gap_m).max(0.0));
+        self.near_where(poses, 0.0, |k| !by_rows(lin.pair_record.get(k)), |l| !by_rows(lin.floor_record.get(l)), |n| exact += (n.clearance_m - n.contact.gap_m).max(0.0));
         v + exact
     }
 
