@@ -366,27 +366,24 @@ impl HullPart {
     }
 
     /// Corners of the part's contact patch facing `toward` (a world unit vector): its support
-    /// points in `toward` tilted by ±`tilt` along two tangents, in the world, with their depth
-    /// below the support plane (m). A flat face touching another body rotates about its edge,
+    /// points in `toward` tilted by ±`tilt` along two tangents, in the world (appended to `out`,
+    /// duplicates dropped). A flat face touching another body rotates about its edge,
     /// which one witness point does not see; rows on these corners do. Empty for round parts.
-    pub fn patch(&self, world_from_link: &Isometry3<f64>, toward: &Vector3<f64>, tilt: f64, out: &mut Vec<(Vector3<f64>, f64)>) {
+    pub fn patch(&self, world_from_link: &Isometry3<f64>, toward: &Vector3<f64>, tilt: f64, out: &mut Vec<Vector3<f64>>) {
         let PartShape::Hull(h) = &self.shape else { return };
         let world_from_part = world_from_link * self.link_from_part;
         let local = world_from_part.rotation.inverse() * toward;
         let helper = if local.z.abs() < 0.9 { Vector3::z() } else { Vector3::x() };
         let u = local.cross(&helper).normalize();
         let v = local.cross(&u);
-        let top = h.points[h.climb(Vector::new(local.x, local.y, local.z))];
-        let top_h = local.x * top.x + local.y * top.y + local.z * top.z;
         let first = out.len();
         for t in [u, -u, v, -v] {
             let d = local + t * tilt;
             let k = h.climb(Vector::new(d.x, d.y, d.z));
             let p = h.points[k];
-            let depth = top_h - (local.x * p.x + local.y * p.y + local.z * p.z);
             let w = (world_from_part * nalgebra::Point3::new(p.x, p.y, p.z)).coords;
-            if !out[first..].iter().any(|(q, _)| (q - w).norm_squared() < 1e-12) {
-                out.push((w, depth));
+            if !out[first..].iter().any(|q| (q - w).norm_squared() < 1e-12) {
+                out.push(w);
             }
         }
     }

@@ -450,51 +450,41 @@ impl LinkJacobian {
 
 impl SelfCollisionModel {
     /// A near pair's rows (module doc), or a floor link's.
-    fn rows_of(&self, n: &Near, jacobians: &[Option<LinkJacobian>], poses: &[Isometry3<f64>], cols: usize, corners: &mut Vec<(Vector3<f64>, f64)>, out: &mut Vec<StepConstraint>) {
-        {
-            let ja = jacobians[n.a].as_ref().expect("filled above");
-            let jb = jacobians[n.b].as_ref().expect("filled above");
-            if n.a == n.b {
-                // floor: the lowest point's height
-                let mut a = DVector::<f64>::zeros(cols);
-                ja.row_into(&n.contact.point_a, &Vector3::z(), 1.0, &mut a);
-                out.push(StepConstraint { a, b: n.clearance_m - n.contact.gap_m });
-                return;
-            }
-            let nab = n.contact.normal_ab;
-            // gap = n·(q − p): rows n·(J_B(q) − J_A(p))
-            let row = |p: &Vector3<f64>, q: &Vector3<f64>| {
-                let mut a = DVector::<f64>::zeros(cols);
-                jb.row_into(q, &nab, 1.0, &mut a);
-                ja.row_into(p, &nab, -1.0, &mut a);
-                a
-            };
-            out.push(StepConstraint { a: row(&n.contact.point_a, &n.contact.point_b), b: n.clearance_m - n.contact.gap_m });
-            let limit = n.clearance_m + self.band_m;
-            // corners of A's patch against B's support plane, and of B's against A's
+    fn rows_of(&self, n: &Near, jacobians: &[Option<LinkJacobian>], poses: &[Isometry3<f64>], cols: usize, corners: &mut Vec<Vector3<f64>>, out: &mut Vec<StepConstraint>) {
+        let ja = jacobians[n.a].as_ref().expect("filled above");
+        let jb = jacobians[n.b].as_ref().expect("filled above");
+        if n.a == n.b {
+            // floor: the lowest point's height
+            let mut a = DVector::<f64>::zeros(cols);
+            ja.row_into(&n.contact.point_a, &Vector3::z(), 1.0, &mut a);
+            out.push(StepConstraint { a, b: n.clearance_m - n.contact.gap_m });
+            return;
+        }
+        let nab = n.contact.normal_ab;
+        // gap = n·(q − p) for p on A, q on B: rows n·(J_B(q) − J_A(p))
+        let row = |p: &Vector3<f64>, q: &Vector3<f64>| {
+            let mut a = DVector::<f64>::zeros(cols);
+            jb.row_into(q, &nab, 1.0, &mut a);
+            ja.row_into(p, &nab, -1.0, &mut a);
+            a
+        };
+        out.push(StepConstraint { a: row(&n.contact.point_a, &n.contact.point_b), b: n.clearance_m - n.contact.gap_m });
+        let limit = n.clearance_m + self.band_m;
+        // corners of A's patch against B's support plane, then of B's against A's
+        for (k, toward, on_a) in [(n.a, nab, true), (n.b, -nab, false)] {
             corners.clear();
-            for part in &self.links[n.a].parts {
-                part.patch(&poses[self.links[n.a].link], &nab, PATCH_TILT, corners);
+            for part in &self.links[k].parts {
+                part.patch(&poses[self.links[k].link], &toward, PATCH_TILT, corners);
             }
-            for (v, _) in corners.iter() {
-                let gap = nab.dot(&(n.contact.point_b - v));
+            for v in corners.iter() {
+                let (p, q) = if on_a { (v, &n.contact.point_b) } else { (&n.contact.point_a, v) };
+                let gap = nab.dot(&(q - p));
                 if gap < limit && gap > n.contact.gap_m + 1e-6 {
-                    out.push(StepConstraint { a: row(v, &n.contact.point_b), b: n.clearance_m - gap });
-                }
-            }
-            corners.clear();
-            for part in &self.links[n.b].parts {
-                part.patch(&poses[self.links[n.b].link], &-nab, PATCH_TILT, corners);
-            }
-            for (v, _) in corners.iter() {
-                let gap = nab.dot(&(v - n.contact.point_a));
-                if gap < limit && gap > n.contact.gap_m + 1e-6 {
-                    out.push(StepConstraint { a: row(&n.contact.point_a, v), b: n.clearance_m - gap });
+                    out.push(StepConstraint { a: row(p, q), b: n.clearance_m - gap });
                 }
             }
         }
     }
-
 }
 
 impl StepConstraints for SelfCollisionModel {
