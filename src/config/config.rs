@@ -58,6 +58,10 @@ pub struct RetargetSection {
     pub stage1_weight_in_stage2: f64,
     /// Joint speed cap reported per frame, with whether the human demands it (rad/s; default 3π).
     pub joint_speed_cap_rad_s: f64,
+    /// Keep every joint under the speed cap (hard, in the velocity box) in the frames where no
+    /// human limb segment demands more (default true: the quality bar's speed line; the URDF
+    /// velocity limits hold either way).
+    pub cap_joint_speed: bool,
     /// Stage-1 drift that stage 2 may cause before the frame is reported (m; default 0.002).
     pub stage1_tolerance_m: f64,
     /// IK iterations per stage and frame, warm-started from the previous frame (default 10: more
@@ -111,6 +115,7 @@ impl Default for RetargetSection {
             stage1_weight_in_stage2: 10.0,
             stage1_tolerance_m: 0.002,
             joint_speed_cap_rad_s: 3.0 * std::f64::consts::PI,
+            cap_joint_speed: true,
             iterations: 10,
             swing_clearance_m: 0.01,
             collision_margin_m: 0.002,

@@ -254,6 +254,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         .iter()
         .map(|foot| Ok((model.link_id(&foot.body)?, if foot.side == robot.feet[0].side { 1.0 } else { -1.0 })))
         .collect::<Result<_, RetargetError>>()?;
+    let human_fast = human_fast_frames(human, &targets, cfg)?;
+    let demanded = |f: usize| (f.saturating_sub(1)..=(f + 1).min(n - 1)).any(|k| human_fast[k]);
     let setup_s = t0.elapsed().as_secs_f64();
     let t_loop = Instant::now();
     let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, min_relative_gain: cfg.min_relative_gain, ..IkSolver::default() };
@@ -334,11 +336,14 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // the first frame starts from the standing pose, far from the human's: give it 10× the
         // iterations, or the next frames would still be converging (joint-speed spikes)
         let solver_f = if f == 0 { &first_frame } else { &solver };
-        // joint speeds stay within the URDF velocity limits: a box of ±limit·dt about the
-        // previous frame (hard, like the position limits)
+        // joint speeds stay within the URDF velocity limits, and under the speed cap where no
+        // human limb demands more: a box of ±speed·dt about the previous frame (hard, like the
+        // position limits)
         let velocity_box: Option<(Vec<f64>, Vec<f64>)> = previous.as_ref().map(|_| {
             let dt = 1.0 / human.fps;
-            model.joints.iter().zip(&posture_base.q).map(|(j, q)| (q - (1.0 - 1e-9) * j.limits.velocity_rad_per_s * dt, q + (1.0 - 1e-9) * j.limits.velocity_rad_per_s * dt)).unzip()
+            let capped = cfg.cap_joint_speed && !demanded(f);
+            let speed = |j: &crate::robot::ActuatedJoint| if capped { j.limits.velocity_rad_per_s.min(cfg.joint_speed_cap_rad_s) } else { j.limits.velocity_rad_per_s };
+            model.joints.iter().zip(&posture_base.q).map(|(j, q)| (q - (1.0 - 1e-6) * speed(j) * dt, q + (1.0 - 1e-6) * speed(j) * dt)).unzip()
         });
         let bounds = velocity_box.as_ref().map(|(l, h)| (l.as_slice(), h.as_slice()));
         let o1 = solver_f.solve_within(model, &mut st, &stage1, &posture, None, bounds);
@@ -421,46 +426,6 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         state = Some(st);
     }
     let loop_s = t_loop.elapsed().as_secs_f64();
-    // ---- joint speed against the cap, and whether the human itself demands it. A robot frame
-    // over the cap is "demanded" when, within ±1 frame, a human limb segment (thigh, shank,
-    // foot, upper arm, forearm) turns faster than the cap either in the world (a pelvis spinning
-    // over a planted foot: the robot's planted foot cannot pivot, so its hip turns at that rate)
-    // or relative to its parent (the pelvis or torso frame for thighs and upper arms, the angle
-    // to the parent segment for the rest: a knee can bend at 12 rad/s while neither thigh nor
-    // shank turns at more than 6 in the world)
-    let chains: [(BodyJoint, BodyJoint, Option<(BodyJoint, BodyJoint)>, bool); 10] = [
-        (LeftHip, LeftKnee, None, false), (RightHip, RightKnee, None, false),
-        (LeftKnee, LeftAnkle, Some((LeftHip, LeftKnee)), false), (RightKnee, RightAnkle, Some((RightHip, RightKnee)), false),
-        (LeftAnkle, LeftToe, Some((LeftKnee, LeftAnkle)), false), (RightAnkle, RightToe, Some((RightKnee, RightAnkle)), false),
-        (LeftShoulder, LeftElbow, None, true), (RightShoulder, RightElbow, None, true),
-        (LeftElbow, LeftWrist, Some((LeftShoulder, LeftElbow)), true), (RightElbow, RightWrist, Some((RightShoulder, RightElbow)), true),
-    ];
-    let mut human_fast = vec![false; n];
-    for f in 1..n {
-        for &(a, b, parent, upper) in &chains {
-            let seg = |k: usize| -> Result<Vector3<f64>, RetargetError> { Ok(require(human, k, b)? - require(human, k, a)?) };
-            let (d0, d1) = (seg(f - 1)?, seg(f)?);
-            if d0.norm() < 1e-9 || d1.norm() < 1e-9 {
-                continue;
-            }
-            let world_rate = d0.angle(&d1) * human.fps;
-            let rate = match parent {
-                // the angle between the segment and its parent segment
-                Some((pa, pb)) => {
-                    let p = |k: usize| -> Result<Vector3<f64>, RetargetError> { Ok(require(human, k, pb)? - require(human, k, pa)?) };
-                    (d1.angle(&p(f)?) - d0.angle(&p(f - 1)?)).abs() * human.fps
-                }
-                // the segment's direction in the pelvis (legs) or torso (arms) frame
-                None => {
-                    let frame = |k: usize| if upper { targets.torso_rotation[k] } else { targets.pelvis_rotation[k] };
-                    (frame(f).inverse() * d1).angle(&(frame(f - 1).inverse() * d0)) * human.fps
-                }
-            };
-            if rate.max(world_rate) > cfg.joint_speed_cap_rad_s {
-                human_fast[f] = true;
-            }
-        }
-    }
     // one pass over the joint speeds: URDF velocity limits and the cap
     let mut over_cap_frames = Vec::new();
     let mut over_cap_not_demanded = Vec::new();
@@ -473,8 +438,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         }
         if fastest > cfg.joint_speed_cap_rad_s {
             over_cap_frames.push(f);
-            let demanded = (f.saturating_sub(1)..=(f + 1).min(n - 1)).any(|k| human_fast[k]);
-            if !demanded {
+            if !demanded(f) {
                 over_cap_not_demanded.push(f);
             }
         }
@@ -520,6 +484,51 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         human_foot_sliding_mm_per_frame: human_sliding,
     };
     Ok(RetargetOutput { motion, stats })
+}
+
+/// Frames where a human limb segment (thigh, shank, foot, upper arm, forearm) turns faster
+/// than the cap either in the world (a pelvis spinning over a planted foot: the robot's planted
+/// foot cannot pivot, so its hip turns at that rate) or relative to its parent (the pelvis or
+/// torso frame for thighs and upper arms, the angle to the parent segment for the rest: a knee
+/// can bend at 12 rad/s while neither thigh nor shank turns at more than 6 in the world). A
+/// robot joint faster than the cap is "demanded" within ±1 frame of one.
+fn human_fast_frames(human: &HumanMotion, targets: &HumanTargets, cfg: &RetargetSection) -> Result<Vec<bool>, RetargetError> {
+    use BodyJoint::*;
+    let n = human.n_frames;
+    let chains: [(BodyJoint, BodyJoint, Option<(BodyJoint, BodyJoint)>, bool); 10] = [
+        (LeftHip, LeftKnee, None, false), (RightHip, RightKnee, None, false),
+        (LeftKnee, LeftAnkle, Some((LeftHip, LeftKnee)), false), (RightKnee, RightAnkle, Some((RightHip, RightKnee)), false),
+        (LeftAnkle, LeftToe, Some((LeftKnee, LeftAnkle)), false), (RightAnkle, RightToe, Some((RightKnee, RightAnkle)), false),
+        (LeftShoulder, LeftElbow, None, true), (RightShoulder, RightElbow, None, true),
+        (LeftElbow, LeftWrist, Some((LeftShoulder, LeftElbow)), true), (RightElbow, RightWrist, Some((RightShoulder, RightElbow)), true),
+    ];
+    let mut human_fast = vec![false; n];
+    for f in 1..n {
+        for &(a, b, parent, upper) in &chains {
+            let seg = |k: usize| -> Result<Vector3<f64>, RetargetError> { Ok(require(human, k, b)? - require(human, k, a)?) };
+            let (d0, d1) = (seg(f - 1)?, seg(f)?);
+            if d0.norm() < 1e-9 || d1.norm() < 1e-9 {
+                continue;
+            }
+            let world_rate = d0.angle(&d1) * human.fps;
+            let rate = match parent {
+                // the angle between the segment and its parent segment
+                Some((pa, pb)) => {
+                    let p = |k: usize| -> Result<Vector3<f64>, RetargetError> { Ok(require(human, k, pb)? - require(human, k, pa)?) };
+                    (d1.angle(&p(f)?) - d0.angle(&p(f - 1)?)).abs() * human.fps
+                }
+                // the segment's direction in the pelvis (legs) or torso (arms) frame
+                None => {
+                    let frame = |k: usize| if upper { targets.torso_rotation[k] } else { targets.pelvis_rotation[k] };
+                    (frame(f).inverse() * d1).angle(&(frame(f - 1).inverse() * d0)) * human.fps
+                }
+            };
+            if rate.max(world_rate) > cfg.joint_speed_cap_rad_s {
+                human_fast[f] = true;
+            }
+        }
+    }
+    Ok(human_fast)
 }
 
 /// Position error of each task at a state (m).

@@ -11,7 +11,10 @@ fn bandai(name: &str) -> PathBuf {
 }
 
 fn retarget(path: &PathBuf) -> mimic::retarget::RetargetOutput {
-    let config = Config::default();
+    retarget_with(path, &Config::default())
+}
+
+fn retarget_with(path: &PathBuf, config: &Config) -> mimic::retarget::RetargetOutput {
     let MotionInput::Mocap(human) = read_input(&[path.clone()], &config.input).unwrap() else { panic!("mocap") };
     let robot = crate::common::g1_config();
     let model = crate::common::g1_model();
@@ -153,6 +156,33 @@ fn a_retargeted_kick_stays_within_the_urdf_velocity_limits() {
     assert!(worst <= 1.0 + 1e-9, "a joint moved at {worst} of its limit");
     assert_eq!(m.joint_velocity_violations.count, 0);
     assert!(out.stats.velocity_limit_frames.is_empty(), "{:?}", out.stats.velocity_limit_frames);
+}
+
+/// The frames (≥ 1) where some joint of a motion moves faster than `cap` (rad/s).
+fn frames_over(motion: &mimic::robot::RobotMotion, cap: f64) -> Vec<usize> {
+    (1..motion.n_frames()).filter(|&f| motion.q[f].iter().zip(&motion.q[f - 1]).any(|(a, b)| (a - b).abs() * motion.fps > cap)).collect()
+}
+
+/// The kick's leg turns faster than 3π rad/s only where the human's does: without the speed cap
+/// in the velocity box some frames the human does not demand go over it; with it, none does,
+/// and the validator counts exactly the demanded frames.
+#[test]
+fn a_retargeted_kick_goes_over_the_speed_cap_only_where_the_human_does() {
+    let clip = bandai("dataset-1_kick_normal_001.bvh");
+    let mut loose = Config::default();
+    loose.retarget.cap_joint_speed = false;
+    let free = retarget_with(&clip, &loose);
+    let config = Config::default();
+    let out = retarget_with(&clip, &config);
+    let cap = config.retarget.joint_speed_cap_rad_s;
+    let (over_free, over) = (frames_over(&free.motion, cap), frames_over(&out.motion, cap));
+    println!("kick over 3π: {} frames ({} not demanded) without the cap, {} ({} not demanded) with it", over_free.len(), free.stats.speed_cap_frames_not_demanded.len(), over.len(), out.stats.speed_cap_frames_not_demanded.len());
+    assert!(!free.stats.speed_cap_frames_not_demanded.is_empty(), "the uncapped kick should go over the cap where the human does not");
+    assert_eq!(over, out.stats.speed_cap_frames);
+    assert!(out.stats.speed_cap_frames_not_demanded.is_empty(), "{:?}", out.stats.speed_cap_frames_not_demanded);
+    let v = Validator::open(&crate::common::paths(), &config).unwrap();
+    let m = v.run(&out.motion, &config.validate, 0).unwrap().metrics;
+    assert_eq!(m.joint_speed_over_cap_frames, over.len());
 }
 
 #[test]
