@@ -12,8 +12,8 @@ use std::cell::Cell;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::math::{Pose, Rot3, Vector};
-use parry3d_f64::query::details::contact_support_map_support_map_with_params;
-use parry3d_f64::query::gjk::{GJKResult, VoronoiSimplex};
+use parry3d_f64::query::epa::EPA;
+use parry3d_f64::query::gjk::{CsoPoint, VoronoiSimplex};
 use parry3d_f64::shape::{Ball, ConvexPolyhedron, Cylinder, SupportMap};
 
 use super::RetargetError;
@@ -213,6 +213,63 @@ impl SupportMap for WarmClimb<'_> {
     }
 }
 
+/// GJK's answer: closest points (part a's frame) and the unit normal from a toward b, or a
+/// lower bound on the gap (m) with the direction that shows it, or no answer.
+enum Gjk {
+    Closest { p1: Vector, p2: Vector, normal: Vector },
+    Apart { dir: Vector, lower_m: f64 },
+    Failed,
+}
+
+/// GJK stops when its upper and lower bounds on the distance are this close (m): far below the
+/// 0.1 mm the constraints resolve. parry's own loop runs to a relative 5e-8, which on the
+/// G1's finely tessellated hulls takes twice the iterations for digits nothing uses.
+const GJK_TOLERANCE_M: f64 = 1e-6;
+
+/// The distance between two convex shapes by GJK on their Minkowski difference A − B (b placed
+/// by `pos12` in a's frame), from direction `dir0` (the last normal of the pair). Each step takes
+/// v, the simplex point nearest the origin (|v| ≥ distance), and the support s of A − B along
+/// d = −v/|v| (−d·s ≤ distance); it stops when the two bounds meet within `GJK_TOLERANCE_M`, when
+/// the lower bound passes `max_dist` (apart), or when the simplex holds the origin (overlap:
+/// parry's EPA gives the depth).
+fn gjk(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, dir0: Option<Vector>) -> Gjk {
+    let dir0 = dir0.or_else(|| pos12.translation.try_normalize()).unwrap_or(Vector::X);
+    let mut simplex = VoronoiSimplex::new();
+    simplex.reset(CsoPoint::from_shapes(pos12, a, b, dir0));
+    let mut lower = f64::NEG_INFINITY;
+    let closest = |simplex: &VoronoiSimplex, normal: Vector| {
+        let (mut p1, mut p2) = (Vector::ZERO, Vector::ZERO);
+        for i in 0..=simplex.dimension() {
+            let (c, p) = (simplex.proj_coord(i), simplex.point(i));
+            p1 += p.orig1 * c;
+            p2 += p.orig2 * c;
+        }
+        Gjk::Closest { p1, p2, normal }
+    };
+    for step in 0.. {
+        let v = simplex.project_origin_and_reduce();
+        let upper = v.length();
+        if upper <= 1e-12 || simplex.dimension() == 3 {
+            break; // the origin is in the simplex: the shapes overlap
+        }
+        let dir = -v / upper;
+        let s = CsoPoint::from_shapes(pos12, a, b, dir);
+        lower = lower.max(-dir.dot(s.point));
+        if lower > max_dist {
+            return Gjk::Apart { dir, lower_m: lower };
+        }
+        // converged, no new support point, or out of steps (64: the bounds are then within
+        // rounding of each other on any hull here)
+        if upper - lower <= GJK_TOLERANCE_M || step == 64 || !simplex.add_point(s) {
+            return closest(&simplex, dir);
+        }
+    }
+    match EPA::new().closest_points(pos12, a, b, &simplex) {
+        Some((p1, p2, normal)) => Gjk::Closest { p1, p2, normal },
+        None => Gjk::Failed,
+    }
+}
+
 /// What one pair's query leaves for its next: GJK's last separating direction (in part a's
 /// frame) and each hull's last support vertex.
 #[derive(Debug, Default)]
@@ -339,29 +396,22 @@ impl HullPart {
         let wa = world_from_link * self.link_from_part;
         let wb = world_from_other * other.link_from_part;
         let pos12 = pose(&(wa.inverse() * wb));
-        let mut simplex = VoronoiSimplex::new();
         let guess = &warm.dir;
-        let result = self.shape.with_support(&warm.vertex[0], |sa| other.shape.with_support(&warm.vertex[1], |sb| contact_support_map_support_map_with_params(&pos12, sa, sb, within, &mut simplex, guess.get())));
-        let v = |x: Vector| Vector3::new(x.x as f64, x.y as f64, x.z as f64);
+        let result = self.shape.with_support(&warm.vertex[0], |sa| other.shape.with_support(&warm.vertex[1], |sb| gjk(&pos12, sa, sb, within, guess.get())));
+        let v = |x: Vector| Vector3::new(x.x, x.y, x.z);
         match result {
-            GJKResult::ClosestPoints(p1, p2_in_1, n1) => {
-                guess.set(Some(n1));
-                let dist = (p2_in_1 - p1).dot(n1) as f64;
+            Gjk::Closest { p1, p2, normal } => {
+                guess.set(Some(normal));
                 // both points are in part a's frame
                 let point_a = (wa * nalgebra::Point3::from(v(p1))).coords;
-                let point_b = (wa * nalgebra::Point3::from(v(p2_in_1))).coords;
-                Ok(PartContact { point_a, point_b, normal_ab: wa.rotation * v(n1), gap_m: dist })
+                let point_b = (wa * nalgebra::Point3::from(v(p2))).coords;
+                Ok(PartContact { point_a, point_b, normal_ab: wa.rotation * v(normal), gap_m: (p2 - p1).dot(normal) })
             }
-            GJKResult::NoIntersection(dir) => {
+            Gjk::Apart { dir, lower_m } => {
                 guess.set(Some(dir));
-                // a lower bound on the gap: the parts' separation along GJK's last direction
-                // (weak duality), so a caller can tell how far they are apart
-                let separation = self.shape.with_support(&warm.vertex[0], |sa| {
-                    other.shape.with_support(&warm.vertex[1], |sb| sb.support_point(&pos12, -dir).dot(dir) - sa.local_support_point(dir).dot(dir))
-                });
-                Err(separation)
+                Err(lower_m)
             }
-            _ => Err(f64::NEG_INFINITY),
+            Gjk::Failed => Err(f64::NEG_INFINITY),
         }
     }
 
