@@ -51,10 +51,7 @@ pub struct StepConstraint {
 /// Inequality constraints the solver keeps: linearised at each iterate (from the link poses of
 /// that iterate), and their total violation (m) for the line search's merit.
 pub trait StepConstraints {
-    /// The rows at `state` (whose link poses are `poses`), about `state`. With `keep_near`, a
-    /// constraint that has moved little since the last linearisation may keep its rows from
-    /// then (rebased onto `state`) instead of being queried again.
-    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], keep_near: bool, out: &mut Vec<StepConstraint>);
+    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>);
     fn violation(&self, poses: &[Isometry3<f64>]) -> f64;
     /// The total violation at a state `moved` (step coordinates) from the last linearisation,
     /// judging constraints that have moved little since by their rows and the rest exactly.
@@ -167,7 +164,7 @@ fn evaluate_at(model: &RobotModel, state: &IkState, tasks: &[IkTask], poses: &[I
 }
 
 /// x − x_ref in the step's coordinates: root translation, root rotation vector of R·R_refᵀ, joints.
-pub(super) fn state_difference(x: &IkState, x_ref: &IkState, out: &mut DVector<f64>) {
+fn state_difference(x: &IkState, x_ref: &IkState, out: &mut DVector<f64>) {
     let t = x.world_from_root.translation.vector - x_ref.world_from_root.translation.vector;
     let r = (x.world_from_root.rotation * x_ref.world_from_root.rotation.inverse()).scaled_axis();
     for k in 0..3 {
@@ -326,7 +323,7 @@ impl IkSolver {
         let mut linear: Vec<StepConstraint> = Vec::new();
         let mut x_ref = state.clone();
         if let Some(c) = constraints {
-            c.linearise(model, state, &poses, true, &mut linear);
+            c.linearise(model, state, &poses, &mut linear);
         }
         let mut moved_from_ref = DVector::<f64>::zeros(cols);
         let linear_violation = |linear: &[StepConstraint], x_ref: &IkState, s: &IkState, d: &mut DVector<f64>| -> f64 {
@@ -373,7 +370,7 @@ impl IkSolver {
                     if x_ref != *state && c.stale(&poses) {
                         x_ref = state.clone();
                         linear.clear();
-                        c.linearise(model, state, &poses, true, &mut linear);
+                        c.linearise(model, state, &poses, &mut linear);
                         violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
                         cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
                     }
@@ -509,10 +506,9 @@ impl IkSolver {
             if (done && exact <= self.violation_tolerance_m) || iterations >= self.max_iterations || (done && x_ref == *state) {
                 break;
             }
-            // the rows said converged while the exact violation is not: query every pair afresh
             x_ref = state.clone();
             linear.clear();
-            c.linearise(model, state, &poses, false, &mut linear);
+            c.linearise(model, state, &poses, &mut linear);
             violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
             cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
         }

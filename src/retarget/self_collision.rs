@@ -82,10 +82,6 @@ pub struct SelfCollisionModel {
 /// (m): a quarter of the default 2 cm band; the rows' error is second order in it.
 const LINEAR_TRUST_M: f64 = 0.005;
 
-/// Relative motion below which a linearised pair keeps its rows when the constraints are
-/// linearised again (m): half the trust distance, so a kept pair is not stale soon after.
-const KEEP_M: f64 = 0.5 * LINEAR_TRUST_M;
-
 /// ‖R₁ − R₀‖ = 2 sin(θ/2) = 2|imag(q₁q₀⁻¹)| for the rotation θ between them: how far a point at
 /// unit distance from the origin moves (no trigonometry).
 fn chord(q1: &nalgebra::UnitQuaternion<f64>, q0: &nalgebra::UnitQuaternion<f64>) -> f64 {
@@ -109,8 +105,6 @@ struct Record {
 /// The last linearisation, indexed by pair and by floor link.
 #[derive(Default)]
 struct Linearisation {
-    /// The state the rows are about.
-    x_ref: Option<IkState>,
     records: Vec<Record>,
     pair_record: Vec<Option<usize>>,
     floor_record: Vec<Option<usize>>,
@@ -496,43 +490,11 @@ impl SelfCollisionModel {
 impl StepConstraints for SelfCollisionModel {
     /// One row per pair at its witness points, plus one per corner of each side's contact patch
     /// against the other side's support plane (gap_v = n·(q_B − v) for a corner v of A), so a
-    /// face turning about its edge is seen; for the floor, the lowest point's height. With
-    /// `keep_near`, a pair (floor link) that has moved < `KEEP_M` since its last rows keeps
-    /// them, rebased onto `state` (a·(x − x₀) ≥ b becomes a·(x − x₁) ≥ b − a·(x₁ − x₀)), and
-    /// only the others are queried: one stale pair does not re-query all the near ones.
-    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], keep_near: bool, out: &mut Vec<StepConstraint>) {
+    /// face turning about its edge is seen; for the floor, the lowest point's height.
+    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>) {
         let cols = 6 + model.dof();
-        let mut guard = self.linearisation.borrow_mut();
-        let old = std::mem::take(&mut *guard);
-        let lin = &mut *guard;
-        lin.pair_record = vec![None; self.pairs.len()];
-        lin.floor_record = vec![None; self.links.len()];
-        // rows kept from the last linearisation, rebased onto this state
-        if let (true, Some(x_then)) = (keep_near, &old.x_ref) {
-            let mut shift = DVector::<f64>::zeros(cols);
-            super::ik_solver::state_difference(state, x_then, &mut shift);
-            for mut rec in old.records {
-                if self.moved_since(&rec, poses) >= KEEP_M {
-                    continue;
-                }
-                for row in rec.rows.iter_mut() {
-                    row.b -= row.a.dot(&shift);
-                }
-                out.extend(rec.rows.iter().cloned());
-                let slot = match rec.pair {
-                    Some(k) => &mut lin.pair_record[k],
-                    None => &mut lin.floor_record[rec.a],
-                };
-                *slot = Some(lin.records.len());
-                lin.records.push(rec);
-            }
-        }
-        lin.x_ref = Some(state.clone());
         let mut found = Vec::new();
-        {
-            let (pairs_kept, floor_kept) = (&lin.pair_record, &lin.floor_record);
-            self.near_where(poses, self.band_m, |k| pairs_kept[k].is_none(), |l| floor_kept[l].is_none(), |n| found.push(n));
-        }
+        self.near(poses, self.band_m, |n| found.push(n));
         // each involved link's Jacobian, once
         let mut jacobians: Vec<Option<LinkJacobian>> = (0..self.links.len()).map(|_| None).collect();
         for n in &found {
@@ -542,11 +504,16 @@ impl StepConstraints for SelfCollisionModel {
             }
         }
         let mut corners = Vec::new();
+        let mut lin = self.linearisation.borrow_mut();
+        lin.records.clear();
+        lin.pair_record = vec![None; self.pairs.len()];
+        lin.floor_record = vec![None; self.links.len()];
         for n in &found {
             let start = out.len();
             self.rows_of(n, &jacobians, poses, cols, &mut corners, out);
             // remember this pair's (floor link's) rows and pose for `violation_near`
             let rows = out[start..].to_vec();
+            let lin = &mut *lin;
             let slot = match n.pair {
                 Some(k) => &mut lin.pair_record[k],
                 None => &mut lin.floor_record[n.a],
