@@ -357,8 +357,6 @@ impl IkSolver {
             task_cols.push(c);
         }
         let mut row_buf: Vec<f64> = Vec::with_capacity(cols);
-        // the joints the last iteration froze at a bound
-        let mut frozen_before = vec![false; n];
         loop {
             let converged = iterations >= self.max_iterations || (pmax < self.tolerance_m && rmax < self.tolerance_rad && violated <= self.violation_tolerance_m);
             // the iterations have nothing more to do on these rows
@@ -405,14 +403,10 @@ impl IkSolver {
                         jtj[(a, b)] = jtj[(b, a)];
                     }
                 }
-                // active set: freeze joints at a limit whose step would leave the box. It starts
-                // from the last iteration's set (joints still at their bound), so a box that
-                // keeps binding costs one factorisation, not one per newly frozen joint; a
-                // carried-over joint whose multiplier says it would move inward is released
-                let at_bound = |k: usize, q: &[f64]| q[k] <= lo[k] + 1e-9 || q[k] >= hi[k] - 1e-9;
-                let mut frozen: Vec<bool> = (0..n).map(|k| frozen_before[k] && at_bound(k, &state.q)).collect();
+                // active set: freeze joints at a limit whose step would leave the box
+                let mut frozen = vec![false; n];
                 let mut delta = DVector::<f64>::zeros(cols);
-                for pass in 0..4 {
+                for _pass in 0..4 {
                     h.copy_from(&jtj);
                     g.copy_from(&jte);
                     for c in 0..cols {
@@ -438,26 +432,15 @@ impl IkSolver {
                     let mut changed = false;
                     for k in 0..n {
                         let d = delta[6 + k];
-                        let (at_lo, at_hi) = (state.q[k] <= lo[k] + 1e-9, state.q[k] >= hi[k] - 1e-9);
-                        if !frozen[k] && ((at_lo && d < -1e-9) || (at_hi && d > 1e-9)) {
+                        if !frozen[k] && ((state.q[k] <= lo[k] + 1e-9 && d < -1e-9) || (state.q[k] >= hi[k] - 1e-9 && d > 1e-9)) {
                             frozen[k] = true;
                             changed = true;
-                        } else if frozen[k] && pass == 0 {
-                            // the bound's multiplier μ = ±(g − HΔ)_k of the box problem (the
-                            // joint's own column of H is zero in the frozen solve): negative
-                            // means the joint would rather move inside
-                            let push = jte[6 + k] + self.posture_weight * (posture[k] - state.q[k]) - jtj.row(6 + k).transpose().dot(&delta);
-                            if (at_lo && push > 1e-12) || (at_hi && push < -1e-12) {
-                                frozen[k] = false;
-                                changed = true;
-                            }
                         }
                     }
                     if !changed {
                         break;
                     }
                 }
-                frozen_before.copy_from_slice(&frozen);
                 let biggest = (0..n).map(|k| delta[6 + k].abs()).fold(0.0, f64::max);
                 let mut alpha = if biggest > self.max_step_rad { self.max_step_rad / biggest } else { 1.0 };
                 let mut accepted = None;
