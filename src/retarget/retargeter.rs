@@ -211,7 +211,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                     }
                     let human_edge = scaled(foot.sole_mid[edge]) + leg_shift(edge, ankle);
                     let d = Vector3::new(plant.x - human_edge.x, plant.y - human_edge.y, 0.0);
-                    let dyaw = yaw - yaw_of(&foot.rotation[edge]);
+                    // the short way round: headings near ±π must not blend through a full turn
+                    let dyaw = wrap_angle(yaw - yaw_of(&foot.rotation[edge]));
                     if offset[f].is_none_or(|o| o.2 < w) {
                         offset[f] = Some((d, dyaw, w));
                     }
@@ -529,6 +530,12 @@ fn human_fast_frames(human: &HumanMotion, targets: &HumanTargets, cfg: &Retarget
         }
     }
     Ok(human_fast)
+}
+
+/// An angle in (−π, π] (rad).
+fn wrap_angle(a: f64) -> f64 {
+    let w = a.rem_euclid(std::f64::consts::TAU);
+    if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
 }
 
 /// Position error of each task at a state (m).

@@ -225,3 +225,38 @@ fn a_bow_with_hands_near_the_hips_has_no_self_collision_in_mujoco() {
     assert_eq!(m.self_collision_frames, 0, "{:?}", m.self_collision_pairs);
     assert_eq!(m.joint_limit_violations.count, 0);
 }
+
+/// A human walk turned about the vertical so that it heads along −x (heading ±π, where the
+/// feet's headings cross the ±π seam frame after frame) gives the same joint motion as the walk
+/// as recorded, and the root turned with it: retargeting does not depend on where the person
+/// faces. A planted foot's heading blended toward its plant the long way round (a full turn
+/// across the seam) breaks this.
+#[test]
+fn a_walk_turned_about_the_vertical_gives_the_same_joint_motion() {
+    use mimic::body::BodyJoint;
+    let config = Config::default();
+    let MotionInput::Mocap(mut human) = read_input(&[bandai("dataset-1_walk_normal_001.bvh")], &config.input).unwrap() else { panic!("mocap") };
+    human.rotations = None;
+    let pelvis = |m: &mimic::body::HumanMotion, f: usize| m.canonical_position(f, BodyJoint::Pelvis).unwrap();
+    let travel = pelvis(&human, human.n_frames - 1) - pelvis(&human, 0);
+    let turn_by = std::f64::consts::PI - travel.y.atan2(travel.x);
+    let spin = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), turn_by);
+    let mut turned = human.clone();
+    for p in turned.positions.iter_mut() {
+        *p = spin * *p;
+    }
+    let robot = crate::common::g1_config();
+    let model = crate::common::g1_model();
+    let a = mimic::retarget::run(&human, &robot, &model, &config.retarget).unwrap().motion;
+    let b = mimic::retarget::run(&turned, &robot, &model, &config.retarget).unwrap().motion;
+    let (mut worst_q, mut worst_p, mut worst_r) = (0.0f64, 0.0f64, 0.0f64);
+    for f in 0..a.n_frames() {
+        for (x, y) in a.q[f].iter().zip(&b.q[f]) {
+            worst_q = worst_q.max((x - y).abs());
+        }
+        worst_p = worst_p.max((spin * a.root_in_world[f] - b.root_in_world[f]).norm());
+        worst_r = worst_r.max((spin * a.world_from_root_rotation[f]).angle_to(&b.world_from_root_rotation[f]));
+    }
+    println!("walk turned by {turn_by:.2} rad to head along −x: worst joint {worst_q:.2e} rad, root {worst_p:.2e} m, root rotation {worst_r:.2e} rad");
+    assert!(worst_q < 1e-3 && worst_p < 1e-3 && worst_r < 1e-3);
+}
