@@ -163,26 +163,30 @@ fn frames_over(motion: &mimic::robot::RobotMotion, cap: f64) -> Vec<usize> {
     (1..motion.n_frames()).filter(|&f| motion.q[f].iter().zip(&motion.q[f - 1]).any(|(a, b)| (a - b).abs() * motion.fps > cap)).collect()
 }
 
-/// The kick's leg turns faster than 3π rad/s only where the human's does: without the speed cap
-/// in the velocity box some frames the human does not demand go over it; with it, none does,
-/// and the validator counts exactly the demanded frames.
+/// A kick and a run turn joints faster than 3π rad/s only where the human's limbs do: without
+/// the speed cap in the velocity box some frames the human does not demand go over it (a
+/// running arm swinging past the hip, a kick's recovery); with it, none does, and the validator
+/// counts exactly the frames the retargeter reports.
 #[test]
-fn a_retargeted_kick_goes_over_the_speed_cap_only_where_the_human_does() {
-    let clip = bandai("dataset-1_kick_normal_001.bvh");
+fn a_retargeted_kick_and_run_go_over_the_speed_cap_only_where_the_human_does() {
     let mut loose = Config::default();
     loose.retarget.cap_joint_speed = false;
-    let free = retarget_with(&clip, &loose);
     let config = Config::default();
-    let out = retarget_with(&clip, &config);
     let cap = config.retarget.joint_speed_cap_rad_s;
-    let (over_free, over) = (frames_over(&free.motion, cap), frames_over(&out.motion, cap));
-    println!("kick over 3π: {} frames ({} not demanded) without the cap, {} ({} not demanded) with it", over_free.len(), free.stats.speed_cap_frames_not_demanded.len(), over.len(), out.stats.speed_cap_frames_not_demanded.len());
-    assert!(!free.stats.speed_cap_frames_not_demanded.is_empty(), "the uncapped kick should go over the cap where the human does not");
-    assert_eq!(over, out.stats.speed_cap_frames);
-    assert!(out.stats.speed_cap_frames_not_demanded.is_empty(), "{:?}", out.stats.speed_cap_frames_not_demanded);
     let v = Validator::open(&crate::common::paths(), &config).unwrap();
-    let m = v.run(&out.motion, &config.validate, 0).unwrap().metrics;
-    assert_eq!(m.joint_speed_over_cap_frames, over.len());
+    let mut undemanded_without_cap = 0;
+    for clip in [bandai("dataset-1_kick_normal_001.bvh"), crate::human_in::shared().join("mocap/cmu/02_03.amc")] {
+        let free = retarget_with(&clip, &loose);
+        let out = retarget_with(&clip, &config);
+        let (over_free, over) = (frames_over(&free.motion, cap), frames_over(&out.motion, cap));
+        println!("{}: over 3π {} frames ({} not demanded) without the cap, {} ({} not demanded) with it", clip.display(), over_free.len(), free.stats.speed_cap_frames_not_demanded.len(), over.len(), out.stats.speed_cap_frames_not_demanded.len());
+        undemanded_without_cap += free.stats.speed_cap_frames_not_demanded.len();
+        assert_eq!(over, out.stats.speed_cap_frames);
+        assert!(out.stats.speed_cap_frames_not_demanded.is_empty(), "{:?}", out.stats.speed_cap_frames_not_demanded);
+        let m = v.run(&out.motion, &config.validate, 0).unwrap().metrics;
+        assert_eq!(m.joint_speed_over_cap_frames, over.len());
+    }
+    assert!(undemanded_without_cap > 0, "without the cap some frames should go over it where the human does not");
 }
 
 #[test]
