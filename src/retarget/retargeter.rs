@@ -5,7 +5,8 @@
 //! while the human foot is in contact), hands; (2) the same tasks ×`stage1_weight_in_stage2`
 //! plus hips, knees, shoulders, elbows and the torso orientation. Joint limits are hard (the
 //! solver's box), and so are the URDF velocity limits (a ±limit·dt box about the previous
-//! frame). Targets: human positions relative to the human's floor level, scaled by
+//! frame; in frames where no human limb segment turns faster than `joint_speed_cap_rad_s`,
+//! the box also holds every joint under that cap). Targets: human positions relative to the human's floor level, scaled by
 //! s = robot leg length / human leg length (arms relative to the shoulder by the arm ratio);
 //! the root corresponds at the hip centre. After IK no sole point is below z = 0.
 
