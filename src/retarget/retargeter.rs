@@ -33,6 +33,9 @@ pub struct RetargetStats {
     /// Largest stage-1 position-task error increase caused by stage 2 (m), and frames over the tolerance.
     pub stage1_drift_max_m: f64,
     pub stage1_drift_frames: usize,
+    /// The same largest increase per stage-1 task, by the task's link (m): which of root, feet
+    /// and hands stage 2 moves.
+    pub stage1_drift_max_by_task_m: std::collections::BTreeMap<String, f64>,
     /// Frames where some joint moves faster than its URDF velocity limit (the solve's velocity box
     /// keeps this empty; it is measured, not assumed).
     pub velocity_limit_frames: Vec<usize>,
@@ -268,6 +271,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let mut state: Option<IkState> = None;
     let mut previous: Option<Vec<f64>> = None;
     let mut drift_max = 0.0f64;
+    let mut drift_by_task = std::collections::BTreeMap::new();
     let mut drift_frames = 0;
     let mut iterations = 0usize;
     let mut max_lift = 0.0f64;
@@ -402,6 +406,10 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             }
         }
         let drift = err1.iter().zip(&err2).map(|(a, b)| b - a).fold(0.0, f64::max);
+        for ((t, a), b) in stage1.iter().zip(&err1).zip(&err2) {
+            let worst = drift_by_task.entry(model.links[t.link].name.clone()).or_insert(0.0f64);
+            *worst = worst.max(b - a);
+        }
         drift_max = drift_max.max(drift);
         if drift > cfg.stage1_tolerance_m {
             drift_frames += 1;
@@ -468,6 +476,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         contact_frames: [0, 1].map(|i| targets.feet[i].in_contact.iter().filter(|c| **c).count()),
         stage1_drift_max_m: drift_max,
         stage1_drift_frames: drift_frames,
+        stage1_drift_max_by_task_m: drift_by_task,
         velocity_limit_frames,
         speed_cap_frames: over_cap_frames,
         speed_cap_frames_not_demanded: over_cap_not_demanded,

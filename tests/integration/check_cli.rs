@@ -98,7 +98,7 @@ fn standing_csv(dir: &Path, lift_m: f64) -> PathBuf {
 }
 
 /// Every key path of a JSON value, objects only ("a.b.c"), arrays through their first element.
-fn key_paths(v: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
+pub fn key_paths(v: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
     match v {
         serde_json::Value::Object(map) => {
             for (k, x) in map {

@@ -200,7 +200,19 @@ fn retarget_writes_both_csv_layouts_and_refuses_bad_input_with_exit_2() {
         assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
         let text = std::fs::read_to_string(out.join("g1_motion.csv")).unwrap();
         assert_eq!(text.starts_with("frame,time_s"), header);
-        assert!(out.join("retarget.json").is_file());
+        // retarget.json's schema: its key paths against the golden list (the names of active
+        // collision pairs are data, not schema)
+        let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("retarget.json")).unwrap()).unwrap();
+        let mut keys = Vec::new();
+        crate::check_cli::key_paths(&stats, "", &mut keys);
+        keys.retain(|k| !k.starts_with("active_collision_constraints."));
+        keys.sort();
+        let golden_path = crate::common::paths().root.join("tests/golden/retarget_json_keys.txt");
+        let golden: Vec<String> = std::fs::read_to_string(&golden_path).unwrap().lines().filter(|l| !l.is_empty()).map(String::from).collect();
+        if keys != golden {
+            std::fs::write(crate::common::paths().root.join("target/retarget_json_keys.actual.txt"), keys.join("\n") + "\n").unwrap();
+        }
+        assert_eq!(keys, golden, "retarget.json keys changed (actual list in target/retarget_json_keys.actual.txt); if intended, update {}", golden_path.display());
     }
     // a truncated BVH: exit 2, the file named, nothing written
     let bad = dir.path().join("cut.bvh");
