@@ -56,6 +56,15 @@ pub struct RetargetSection {
     pub torso_rotation_weight: f64,
     /// Stage-1 tasks are multiplied by this in stage 2, so stage 2 cannot undo them (default 10).
     pub stage1_weight_in_stage2: f64,
+    /// Stage 2 holds the root where stage 1 put it and moves joints only (default true: the root
+    /// is a stage-1 task, and stage 2's knee and hip targets pulled it by up to 22 mm).
+    pub stage2_holds_root: bool,
+    /// Stage-1 iterations per frame (default 30; 10× on the first frame) …
+    pub stage1_iterations: usize,
+    /// … stopping when a step lowers the cost by less than this share (default 1e-5: stage 2
+    /// keeps stage 1's root, so stage 1 must converge; at 1e-4 mirrored motions ended 0.12 rad
+    /// apart, at 1e-5…1e-8 within 2.5e-4, and 1e-5 costs the least).
+    pub stage1_min_relative_gain: f64,
     /// Joint speed cap reported per frame, with whether the human demands it (rad/s; default 3π).
     pub joint_speed_cap_rad_s: f64,
     /// Keep every joint under the speed cap (hard, in the velocity box) in the frames where no
@@ -113,6 +122,9 @@ impl Default for RetargetSection {
             joint_weight: 1.0,
             torso_rotation_weight: 1.0,
             stage1_weight_in_stage2: 10.0,
+            stage2_holds_root: true,
+            stage1_iterations: 30,
+            stage1_min_relative_gain: 1e-5,
             stage1_tolerance_m: 0.002,
             joint_speed_cap_rad_s: 3.0 * std::f64::consts::PI,
             cap_joint_speed: true,

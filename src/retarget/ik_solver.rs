@@ -98,11 +98,14 @@ pub struct IkSolver {
     /// Total constraint violation that counts as satisfied (m; default 1e-4: 5 % of the 2 mm
     /// clearance, above the hull distances' 15 µm warm-start error).
     pub violation_tolerance_m: f64,
+    /// Hold the root where it is (its six step columns frozen): the retarget's stage 2 keeps the
+    /// root stage 1 placed, and moves only joints (default false).
+    pub fixed_root: bool,
 }
 
 impl Default for IkSolver {
     fn default() -> Self {
-        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4, min_step: 1e-6, min_relative_gain: 1e-10, constraint_penalty: 1e5, violation_tolerance_m: 1e-4 }
+        Self { damping: 1e-3, max_iterations: 100, tolerance_m: 1e-4, tolerance_rad: 1e-3, max_step_rad: 0.3, posture_weight: 1e-4, min_step: 1e-6, min_relative_gain: 1e-10, constraint_penalty: 1e5, violation_tolerance_m: 1e-4, fixed_root: false }
     }
 }
 
@@ -193,7 +196,7 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
 /// some λ would turn negative. S_PP gets a 1e-10 relative ridge, so rows that depend on each
 /// other (more rows than joints, or a patch's corners) cannot make it singular; H⁻¹aᵢ is only
 /// computed for rows that enter P. Frozen joint columns are zeroed in the rows.
-fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool]) -> DVector<f64> {
+fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool], fixed_root: bool) -> DVector<f64> {
     let m = rows.len();
     // Δ₀ and every H⁻¹aᵢ are zero in the frozen columns, so aᵢ·Δ needs no mask; H⁻¹aᵢ does
     let masked = |i: usize| -> DVector<f64> {
@@ -203,9 +206,12 @@ fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[Step
                 ai[6 + k] = 0.0;
             }
         }
+        if fixed_root {
+            ai.rows_mut(0, 6).fill(0.0);
+        }
         ai
     };
-    let movable: Vec<bool> = rows.iter().map(|r| (0..r.a.len()).filter(|&c| c < 6 || !frozen[c - 6]).map(|c| r.a[c] * r.a[c]).sum::<f64>() > 1e-12).collect();
+    let movable: Vec<bool> = rows.iter().map(|r| (0..r.a.len()).filter(|&c| if c < 6 { !fixed_root } else { !frozen[c - 6] }).map(|c| r.a[c] * r.a[c]).sum::<f64>() > 1e-12).collect();
     let a: Vec<&DVector<f64>> = rows.iter().map(|r| &r.a).collect();
     let mut y: Vec<Option<DVector<f64>>> = vec![None; m];
     let mut lambda = vec![0.0f64; m];
@@ -412,6 +418,16 @@ impl IkSolver {
                     for c in 0..cols {
                         h[(c, c)] += self.damping * self.damping;
                     }
+                    if self.fixed_root {
+                        for r in 0..6 {
+                            for c in 0..cols {
+                                h[(r, c)] = 0.0;
+                                h[(c, r)] = 0.0;
+                            }
+                            h[(r, r)] = 1.0;
+                            g[r] = 0.0;
+                        }
+                    }
                     for k in 0..n {
                         h[(6 + k, 6 + k)] += self.posture_weight;
                         g[6 + k] += self.posture_weight * (posture[k] - state.q[k]);
@@ -427,7 +443,7 @@ impl IkSolver {
                     let Some(ch) = h.clone().cholesky() else { break };
                     delta = ch.solve(&g);
                     if !linear.is_empty() {
-                        delta = constrained_step(&ch, &delta, &linear, &cons_b, &frozen);
+                        delta = constrained_step(&ch, &delta, &linear, &cons_b, &frozen, self.fixed_root);
                     }
                     let mut changed = false;
                     for k in 0..n {

@@ -2,8 +2,9 @@
 //!
 //! Per frame, warm-started from the previous frame, two IK stages on mimic's own kinematics:
 //! (1) root and end effectors: pelvis pose, feet (sole centre and orientation; flat and planted
-//! while the human foot is in contact), hands; (2) the same tasks ×`stage1_weight_in_stage2`
-//! plus hips, knees, shoulders, elbows and the torso orientation. Joint limits are hard (the
+//! while the human foot is in contact), hands, solved to convergence; (2) the same tasks
+//! ×`stage1_weight_in_stage2` plus hips, knees, shoulders, elbows and the torso orientation,
+//! moving the joints only (the root stays where stage 1 put it). Joint limits are hard (the
 //! solver's box), and so are the URDF velocity limits (a ±limit·dt box about the previous
 //! frame; in frames where no human limb segment turns faster than `joint_speed_cap_rad_s`,
 //! the box also holds every joint under that cap). Targets: human positions relative to the human's floor level, scaled by
@@ -265,7 +266,11 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let t_loop = Instant::now();
     let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, min_relative_gain: cfg.min_relative_gain, ..IkSolver::default() };
     let first_frame = IkSolver { max_iterations: 10 * cfg.iterations, ..solver.clone() };
-    let repair = IkSolver { max_iterations: 4 * cfg.iterations, ..solver.clone() };
+    let repair = IkSolver { max_iterations: 4 * cfg.iterations, fixed_root: cfg.stage2_holds_root, ..solver.clone() };
+    // stage 1 runs to convergence: stage 2 holds the root it places, so an early stop would
+    // carry over (and a mirrored motion stopping one iteration apart would not mirror)
+    let stage1_solver = IkSolver { max_iterations: cfg.stage1_iterations, min_relative_gain: cfg.stage1_min_relative_gain, ..solver.clone() };
+    let first_frame_stage1 = IkSolver { max_iterations: 10 * cfg.stage1_iterations, ..stage1_solver.clone() };
     let q_stand = robot.standing_q()?;
     let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
     let mut state: Option<IkState> = None;
@@ -352,7 +357,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             model.joints.iter().zip(&posture_base.q).map(|(j, q)| (q - (1.0 - 1e-6) * speed(j) * dt, q + (1.0 - 1e-6) * speed(j) * dt)).unzip()
         });
         let bounds = velocity_box.as_ref().map(|(l, h)| (l.as_slice(), h.as_slice()));
-        let o1 = solver_f.solve_within(model, &mut st, &stage1, &posture, None, bounds);
+        let o1 = if f == 0 { &first_frame_stage1 } else { &stage1_solver }.solve_within(model, &mut st, &stage1, &posture, None, bounds);
         let err1 = task_errors(model, &st, &stage1, &mut poses);
         let mut both: Vec<IkTask> = stage1
             .iter()
@@ -362,7 +367,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve)
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         collision.prepare(&poses, 0.1);
-        let mut o2 = solver_f.solve_within(model, &mut st, &both, &posture, Some(&collision), bounds);
+        let stage2 = IkSolver { fixed_root: cfg.stage2_holds_root, ..solver_f.clone() };
+        let mut o2 = stage2.solve_within(model, &mut st, &both, &posture, Some(&collision), bounds);
         collision.release();
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut summary = collision.summary(&poses, 0.001);
