@@ -94,9 +94,9 @@ pub struct RetargetSection {
     pub tolerated_overlap_m: f64,
     /// Keep link pairs apart (default true); false leaves only the floor constraints (faster).
     pub avoid_self_collision: bool,
-    /// A solve stops when a step lowers its cost by less than this share (default 1e-4: the
-    /// retarget's tasks conflict, so the cost never reaches zero; on the 17 shared clips 1e-6
-    /// spent 15–40 % more iterations and changed no figure of `mimic check` beyond noise).
+    /// Stage 2 stops when a step lowers its cost by less than this share (default 1e-5: the
+    /// tasks conflict, so the cost never reaches zero; at 1e-4 a mirrored walk's collision-bound
+    /// frame stopped an iteration apart from the original, 7 mrad, and 1e-5 mirrors to 3e-5 rad).
     pub min_relative_gain: f64,
     /// Capsules fitted per collision link, stacked along its mesh's principal axis (default 3).
     pub capsules_per_link: usize,
@@ -134,7 +134,7 @@ impl Default for RetargetSection {
             collision_band_m: 0.02,
             tolerated_overlap_m: 0.005,
             avoid_self_collision: true,
-            min_relative_gain: 1e-4,
+            min_relative_gain: 1e-5,
             capsules_per_link: 3,
             posture_weight: 0.2,
             posture_to_standing: 0.1,

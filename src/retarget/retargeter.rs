@@ -2,9 +2,10 @@
 //!
 //! Per frame, warm-started from the previous frame, two IK stages on mimic's own kinematics:
 //! (1) root and end effectors: pelvis pose, feet (sole centre and orientation; flat and planted
-//! while the human foot is in contact), hands, solved to convergence; (2) the same tasks
-//! ×`stage1_weight_in_stage2` plus hips, knees, shoulders, elbows and the torso orientation,
-//! moving the joints only (the root stays where stage 1 put it). Joint limits are hard (the
+//! while the human foot is in contact), hands, and on the G1 the torso orientation, solved to
+//! convergence; (2) the same tasks ×`stage1_weight_in_stage2` plus hips, knees, shoulders and
+//! elbows, moving the joints only (the root stays where stage 1 put it). The stage of each
+//! correspondence is the robot config's. Joint limits are hard (the
 //! solver's box), and so are the URDF velocity limits (a ±limit·dt box about the previous
 //! frame; in frames where no human limb segment turns faster than `joint_speed_cap_rad_s`,
 //! the box also holds every joint under that cap). Targets: human positions relative to the human's floor level, scaled by
@@ -411,10 +412,12 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                 closest = Some(c);
             }
         }
-        let drift = err1.iter().zip(&err2).map(|(a, b)| b - a).fold(0.0, f64::max);
-        for ((t, a), b) in stage1.iter().zip(&err1).zip(&err2) {
+        // position tasks only (an orientation task's "position error" is no target's)
+        let mut drift = 0.0f64;
+        for ((t, a), b) in stage1.iter().zip(&err1).zip(&err2).filter(|((t, _), _)| t.position_weight > 0.0) {
             let worst = drift_by_task.entry(model.links[t.link].name.clone()).or_insert(0.0f64);
             *worst = worst.max(b - a);
+            drift = drift.max(b - a);
         }
         drift_max = drift_max.max(drift);
         if drift > cfg.stage1_tolerance_m {
