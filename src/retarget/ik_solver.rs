@@ -195,23 +195,21 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
 /// row, solve S_PP λ_P = r_P over the positive set P, and step back to the boundary whenever
 /// some λ would turn negative. S_PP gets a 1e-10 relative ridge, so rows that depend on each
 /// other (more rows than joints, or a patch's corners) cannot make it singular; H⁻¹aᵢ is only
-/// computed for rows that enter P. Frozen joint columns are zeroed in the rows.
-fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool], fixed_root: bool) -> DVector<f64> {
+/// computed for rows that enter P. The `frozen` step columns (a held root, joints at a limit) are
+/// zeroed in the rows.
+fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool]) -> DVector<f64> {
     let m = rows.len();
     // Δ₀ and every H⁻¹aᵢ are zero in the frozen columns, so aᵢ·Δ needs no mask; H⁻¹aᵢ does
     let masked = |i: usize| -> DVector<f64> {
         let mut ai = rows[i].a.clone();
-        for (k, f) in frozen.iter().enumerate() {
+        for (c, f) in frozen.iter().enumerate() {
             if *f {
-                ai[6 + k] = 0.0;
+                ai[c] = 0.0;
             }
-        }
-        if fixed_root {
-            ai.rows_mut(0, 6).fill(0.0);
         }
         ai
     };
-    let movable: Vec<bool> = rows.iter().map(|r| (0..r.a.len()).filter(|&c| if c < 6 { !fixed_root } else { !frozen[c - 6] }).map(|c| r.a[c] * r.a[c]).sum::<f64>() > 1e-12).collect();
+    let movable: Vec<bool> = rows.iter().map(|r| (0..r.a.len()).filter(|&c| !frozen[c]).map(|c| r.a[c] * r.a[c]).sum::<f64>() > 1e-12).collect();
     let a: Vec<&DVector<f64>> = rows.iter().map(|r| &r.a).collect();
     let mut y: Vec<Option<DVector<f64>>> = vec![None; m];
     let mut lambda = vec![0.0f64; m];
@@ -409,8 +407,9 @@ impl IkSolver {
                         jtj[(a, b)] = jtj[(b, a)];
                     }
                 }
-                // active set: freeze joints at a limit whose step would leave the box
-                let mut frozen = vec![false; n];
+                // active set: freeze joints at a limit whose step would leave the box (per step
+                // column; a held root's six are frozen from the start)
+                let mut frozen: Vec<bool> = (0..cols).map(|c| c < 6 && self.fixed_root).collect();
                 let mut delta = DVector::<f64>::zeros(cols);
                 for _pass in 0..4 {
                     h.copy_from(&jtj);
@@ -418,38 +417,28 @@ impl IkSolver {
                     for c in 0..cols {
                         h[(c, c)] += self.damping * self.damping;
                     }
-                    if self.fixed_root {
-                        for r in 0..6 {
-                            for c in 0..cols {
-                                h[(r, c)] = 0.0;
-                                h[(c, r)] = 0.0;
-                            }
-                            h[(r, r)] = 1.0;
-                            g[r] = 0.0;
-                        }
-                    }
                     for k in 0..n {
                         h[(6 + k, 6 + k)] += self.posture_weight;
                         g[6 + k] += self.posture_weight * (posture[k] - state.q[k]);
-                        if frozen[k] {
-                            for c in 0..cols {
-                                h[(6 + k, c)] = 0.0;
-                                h[(c, 6 + k)] = 0.0;
-                            }
-                            h[(6 + k, 6 + k)] = 1.0;
-                            g[6 + k] = 0.0;
+                    }
+                    for c in (0..cols).filter(|&c| frozen[c]) {
+                        for r in 0..cols {
+                            h[(c, r)] = 0.0;
+                            h[(r, c)] = 0.0;
                         }
+                        h[(c, c)] = 1.0;
+                        g[c] = 0.0;
                     }
                     let Some(ch) = h.clone().cholesky() else { break };
                     delta = ch.solve(&g);
                     if !linear.is_empty() {
-                        delta = constrained_step(&ch, &delta, &linear, &cons_b, &frozen, self.fixed_root);
+                        delta = constrained_step(&ch, &delta, &linear, &cons_b, &frozen);
                     }
                     let mut changed = false;
                     for k in 0..n {
                         let d = delta[6 + k];
-                        if !frozen[k] && ((state.q[k] <= lo[k] + 1e-9 && d < -1e-9) || (state.q[k] >= hi[k] - 1e-9 && d > 1e-9)) {
-                            frozen[k] = true;
+                        if !frozen[6 + k] && ((state.q[k] <= lo[k] + 1e-9 && d < -1e-9) || (state.q[k] >= hi[k] - 1e-9 && d > 1e-9)) {
+                            frozen[6 + k] = true;
                             changed = true;
                         }
                     }

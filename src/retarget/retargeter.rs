@@ -265,13 +265,16 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let demanded = |f: usize| (f.saturating_sub(1)..=(f + 1).min(n - 1)).any(|k| human_fast[k]);
     let setup_s = t0.elapsed().as_secs_f64();
     let t_loop = Instant::now();
-    let solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, min_relative_gain: cfg.min_relative_gain, ..IkSolver::default() };
-    let first_frame = IkSolver { max_iterations: 10 * cfg.iterations, ..solver.clone() };
-    let repair = IkSolver { max_iterations: 4 * cfg.iterations, fixed_root: cfg.stage2_holds_root, ..solver.clone() };
+    // stage 2 (and its repairs) moves the joints only when it holds the root
+    let stage2_solver = IkSolver { max_iterations: cfg.iterations, posture_weight: cfg.posture_weight, min_relative_gain: cfg.min_relative_gain, fixed_root: cfg.stage2_holds_root, ..IkSolver::default() };
+    let repair = IkSolver { max_iterations: 4 * cfg.iterations, ..stage2_solver.clone() };
     // stage 1 runs to convergence: stage 2 holds the root it places, so an early stop would
     // carry over (and a mirrored motion stopping one iteration apart would not mirror)
-    let stage1_solver = IkSolver { max_iterations: cfg.stage1_iterations, min_relative_gain: cfg.stage1_min_relative_gain, ..solver.clone() };
-    let first_frame_stage1 = IkSolver { max_iterations: 10 * cfg.stage1_iterations, ..stage1_solver.clone() };
+    let stage1_solver = IkSolver { max_iterations: cfg.stage1_iterations, min_relative_gain: cfg.stage1_min_relative_gain, fixed_root: false, ..stage2_solver.clone() };
+    // the first frame starts from the standing pose, far from the human's: 10× the iterations in
+    // both stages, or the next frames would still be converging (joint-speed spikes)
+    let first_frame = |s: &IkSolver| IkSolver { max_iterations: 10 * s.max_iterations, ..s.clone() };
+    let (stage1_first, stage2_first) = (first_frame(&stage1_solver), first_frame(&stage2_solver));
     let q_stand = robot.standing_q()?;
     let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
     let mut state: Option<IkState> = None;
@@ -345,9 +348,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // posture: the previous frame, pulled a little toward the standing pose (smooth, and the
         // redundant joints such as the wrists stay near neutral)
         let posture: Vec<f64> = posture_base.q.iter().zip(&q_stand).map(|(q, q0)| q + cfg.posture_to_standing * (q0 - q)).collect();
-        // the first frame starts from the standing pose, far from the human's: give it 10× the
-        // iterations, or the next frames would still be converging (joint-speed spikes)
-        let solver_f = if f == 0 { &first_frame } else { &solver };
+        let (solve1, solve2) = if f == 0 { (&stage1_first, &stage2_first) } else { (&stage1_solver, &stage2_solver) };
         // joint speeds stay within the URDF velocity limits, and under the speed cap where no
         // human limb demands more: a box of ±speed·dt about the previous frame (hard, like the
         // position limits)
@@ -358,18 +359,17 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             model.joints.iter().zip(&posture_base.q).map(|(j, q)| (q - (1.0 - 1e-6) * speed(j) * dt, q + (1.0 - 1e-6) * speed(j) * dt)).unzip()
         });
         let bounds = velocity_box.as_ref().map(|(l, h)| (l.as_slice(), h.as_slice()));
-        let o1 = if f == 0 { &first_frame_stage1 } else { &stage1_solver }.solve_within(model, &mut st, &stage1, &posture, None, bounds);
+        let o1 = solve1.solve_within(model, &mut st, &stage1, &posture, None, bounds);
         let err1 = task_errors(model, &st, &stage1, &mut poses);
         let mut both: Vec<IkTask> = stage1
             .iter()
             .map(|t| IkTask { position_weight: t.position_weight * cfg.stage1_weight_in_stage2, rotation_weight: t.rotation_weight * cfg.stage1_weight_in_stage2, ..t.clone() })
             .collect();
         both.extend(stage2);
-        // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve)
-        model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+        // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve);
+        // `poses` are at the stage-1 state (task_errors ran FK)
         collision.prepare(&poses, 0.1);
-        let stage2 = IkSolver { fixed_root: cfg.stage2_holds_root, ..solver_f.clone() };
-        let mut o2 = stage2.solve_within(model, &mut st, &both, &posture, Some(&collision), bounds);
+        let mut o2 = solve2.solve_within(model, &mut st, &both, &posture, Some(&collision), bounds);
         collision.release();
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut summary = collision.summary(&poses, 0.001);
@@ -398,10 +398,9 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                     summary = second;
                     restarted_frames.push(f);
                 }
-                model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
             }
-            model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         }
+        // (FK into `poses` at the final state: the sole check below reads them)
         let err2 = task_errors(model, &st, &stage1, &mut poses);
         for (a, b) in &summary.active {
             *active_constraints.entry(format!("{a} / {b}")).or_insert(0) += 1;
@@ -425,7 +424,6 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         }
         iterations += o1.iterations + o2.iterations;
         // keep every sole point at or above the floor
-        model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut lowest = f64::INFINITY;
         for &(fl, mirror) in &foot_links {
             for p in &dims.sole_points {

@@ -82,10 +82,11 @@ pub struct SelfCollisionModel {
 /// (m): a quarter of the default 2 cm band; the rows' error is second order in it.
 const LINEAR_TRUST_M: f64 = 0.005;
 
-/// ‖R₁ − R₀‖ = 2 sin(θ/2) = 2|imag(q₁q₀⁻¹)| for the rotation θ between them: how far a point at
-/// unit distance from the origin moves (no trigonometry).
-fn chord(q1: &nalgebra::UnitQuaternion<f64>, q0: &nalgebra::UnitQuaternion<f64>) -> f64 {
-    2.0 * (q1 * q0.inverse()).imag().norm()
+/// How far any point within `reach_m` of a body's origin has moved between two of its poses
+/// (m): |t₁ − t₀| + ‖R₁ − R₀‖·reach, with ‖R₁ − R₀‖ = 2 sin(θ/2) = 2|imag(q₁q₀⁻¹)| for the
+/// rotation θ between them (no trigonometry).
+fn moved_by(now: &Isometry3<f64>, then: &Isometry3<f64>, reach_m: f64) -> f64 {
+    (now.translation.vector - then.translation.vector).norm() + 2.0 * (now.rotation * then.rotation.inverse()).imag().norm() * reach_m
 }
 
 /// One pair's (or floor link's) rows from the last linearisation, with its pose then.
@@ -325,7 +326,7 @@ impl SelfCollisionModel {
         }
         let a_from_b = poses[ga.link].inverse() * poses[gb.link];
         if let Some((bound, then)) = pair.last.get() {
-            let moved = (a_from_b.translation.vector - then.translation.vector).norm() + chord(&a_from_b.rotation, &then.rotation) * gb.reach_m;
+            let moved = moved_by(&a_from_b, &then, gb.reach_m);
             if bound - moved >= within {
                 return None;
             }
@@ -405,7 +406,7 @@ impl SelfCollisionModel {
             }
             None => poses[self.links[rec.a].link],
         };
-        (now.translation.vector - rec.pose_then.translation.vector).norm() + chord(&now.rotation, &rec.pose_then.rotation) * rec.reach_m
+        moved_by(&now, &rec.pose_then, rec.reach_m)
     }
 
     /// One pass over every pair at a pose: the total violation, the deepest overlap (gap < 0),
