@@ -71,8 +71,17 @@ pub struct RetargetSection {
     /// human limb segment demands more (default true: the quality bar's speed line; the URDF
     /// velocity limits hold either way).
     pub cap_joint_speed: bool,
-    /// Stage-1 drift that stage 2 may cause before the frame is reported (m; default 0.002).
+    /// Stage-1 drift that stage 2 may cause (m; default 0.002): with `stage2_holds_stage1` a
+    /// hard bound, and frames over it are reported either way.
     pub stage1_tolerance_m: f64,
+    /// Stage 1 keeps the self-collision and floor constraints too, in frames where its
+    /// unconstrained answer violates one (default true: otherwise stage 2 pushes a hand out of
+    /// the hip it was placed in, 71 mm on CMU 02_06, undoing stage 1).
+    pub stage1_avoids_collision: bool,
+    /// Stage 2 keeps every stage-1 position task's point within `stage1_tolerance_m` of where
+    /// stage 1 put it (a hard constraint beside the collision ones; default true: with the
+    /// ×`stage1_weight_in_stage2` weights alone stage 2 still moved the kick's hand 3.1 mm).
+    pub stage2_holds_stage1: bool,
     /// IK iterations per stage and frame, warm-started from the previous frame (default 10: more
     /// change the figures of the shared clips little and cost speed).
     pub iterations: usize,
@@ -126,6 +135,8 @@ impl Default for RetargetSection {
             stage1_iterations: 30,
             stage1_min_relative_gain: 1e-5,
             stage1_tolerance_m: 0.002,
+            stage1_avoids_collision: true,
+            stage2_holds_stage1: true,
             joint_speed_cap_rad_s: 3.0 * std::f64::consts::PI,
             cap_joint_speed: true,
             iterations: 10,

@@ -10,6 +10,7 @@ mod link_hull;
 mod retarget_error;
 mod retargeter;
 mod self_collision;
+mod stage1_hold;
 
 pub use collision_proxy::LinkCapsule;
 pub use hull_cache::HullCache;
@@ -18,3 +19,4 @@ pub use ik_solver::{IkOutcome, IkSolver, IkState, IkTask, StepConstraint, StepCo
 pub use retarget_error::RetargetError;
 pub use retargeter::{RetargetOutput, RetargetStats, run};
 pub use self_collision::{CollisionSummary, ProxyGap, SelfCollisionModel};
+pub use stage1_hold::{HeldPoint, Stage1Hold};

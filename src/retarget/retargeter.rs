@@ -3,8 +3,11 @@
 //! Per frame, warm-started from the previous frame, two IK stages on mimic's own kinematics:
 //! (1) root and end effectors: pelvis pose, feet (sole centre and orientation; flat and planted
 //! while the human foot is in contact), hands, and on the G1 the torso orientation, solved to
-//! convergence; (2) the same tasks ×`stage1_weight_in_stage2` plus hips, knees, shoulders and
-//! elbows, moving the joints only (the root stays where stage 1 put it). The stage of each
+//! convergence, under the self-collision and floor constraints in frames where its answer
+//! without them violates one; (2) the same tasks ×`stage1_weight_in_stage2` plus hips, knees,
+//! shoulders and elbows, moving the joints only (the root stays where stage 1 put it), under the
+//! constraints and with every stage-1 point held within `stage1_tolerance_m` of where stage 1
+//! put it (`stage1_hold.rs`). The stage of each
 //! correspondence is the robot config's. Joint limits are hard (the
 //! solver's box), and so are the URDF velocity limits (a ±limit·dt box about the previous
 //! frame; in frames where no human limb segment turns faster than `joint_speed_cap_rad_s`,
@@ -18,10 +21,16 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::human_targets::{HumanTargets, require};
-use super::{IkSolver, IkState, IkTask, RetargetError, SelfCollisionModel};
+use super::{HeldPoint, IkSolver, IkState, IkTask, RetargetError, SelfCollisionModel, Stage1Hold, StepConstraints};
 use crate::body::{BodyJoint, HumanMotion, median};
 use crate::config::RetargetSection;
 use crate::robot::{CollisionMeshes, CorrespondenceKind, RobotConfig, RobotModel, RobotMotion};
+
+/// How far any link may move in one constrained stage-1 solve from the warm start (m): the
+/// pairs whose bounding spheres are farther apart at the start are not queried.
+const STAGE1_REACH_M: f64 = 0.2;
+/// The same for stage 2, which starts at stage 1's answer (m).
+const STAGE2_REACH_M: f64 = 0.1;
 
 /// What retargeting measured about its own solve.
 #[derive(Debug, Clone, Serialize)]
@@ -54,6 +63,9 @@ pub struct RetargetStats {
     /// the final pose still has two proxies overlapping or a floor link below z = 0, with the
     /// deepest such overlap.
     pub collision_pairs_checked: usize,
+    /// Frames whose stage 1 was solved under the collision constraints (its unconstrained
+    /// answer violated one, or the previous frame's constrained answer had one near binding).
+    pub stage1_constrained_frames: Vec<usize>,
     /// Frames whose stage-2 solve ended with two hulls (or a hull and the floor) overlapping, and
     /// got 4× the iterations.
     pub repaired_frames: Vec<usize>,
@@ -289,6 +301,9 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let mut active_constraints = std::collections::BTreeMap::new();
     let mut repaired_frames = Vec::new();
     let mut restarted_frames = Vec::new();
+    let mut stage1_constrained_frames = Vec::new();
+    // whether the last constrained stage-1 answer had a constraint within tolerance of binding
+    let mut stage1_bound = false;
     let mut poses = vec![Isometry3::identity(); model.links.len()];
     for f in 0..n {
         let hip_centre = (require(human, f, LeftHip)? + require(human, f, RightHip)?) / 2.0;
@@ -359,17 +374,52 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             model.joints.iter().zip(&posture_base.q).map(|(j, q)| (q - (1.0 - 1e-6) * speed(j) * dt, q + (1.0 - 1e-6) * speed(j) * dt)).unzip()
         });
         let bounds = velocity_box.as_ref().map(|(l, h)| (l.as_slice(), h.as_slice()));
-        let o1 = solve1.solve_within(model, &mut st, &stage1, &posture, None, bounds);
+        // stage 1's answer must itself be collision-free, or stage 2 (which keeps the
+        // constraints) would push the hands and feet off it. Most frames' unconstrained answer
+        // is; a frame whose answer violates any constraint is solved again from the warm start
+        // under the constraints (any: at a threshold the two answers would differ by the
+        // threshold's worth, and a mirrored motion crossing it on the other side would not
+        // mirror), and while the constrained answers keep a constraint near binding the next
+        // frames go to the constrained solve directly (an unconstrained answer whose constraints
+        // all stay slack is the constrained one)
+        let start = st.clone();
+        let mut stage1_iterations = 0;
+        let mut constrained = cfg.stage1_avoids_collision && stage1_bound;
+        if !constrained {
+            stage1_iterations += solve1.solve_within(model, &mut st, &stage1, &posture, None, bounds).iterations;
+            model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+            collision.prepare(&poses, STAGE2_REACH_M);
+            constrained = cfg.stage1_avoids_collision && collision.worst_violation(&poses, 0.0) > 0.0;
+        }
+        stage1_bound = false;
+        if constrained {
+            st = start;
+            model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+            collision.prepare(&poses, STAGE1_REACH_M);
+            stage1_iterations += solve1.solve_within(model, &mut st, &stage1, &posture, Some(&collision), bounds).iterations;
+            model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+            collision.prepare(&poses, STAGE2_REACH_M);
+            stage1_bound = collision.worst_violation(&poses, cfg.stage1_tolerance_m) > -cfg.stage1_tolerance_m;
+            stage1_constrained_frames.push(f);
+        }
         let err1 = task_errors(model, &st, &stage1, &mut poses);
         let mut both: Vec<IkTask> = stage1
             .iter()
             .map(|t| IkTask { position_weight: t.position_weight * cfg.stage1_weight_in_stage2, rotation_weight: t.rotation_weight * cfg.stage1_weight_in_stage2, ..t.clone() })
             .collect();
         both.extend(stage2);
-        // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve);
-        // `poses` are at the stage-1 state (task_errors ran FK)
-        collision.prepare(&poses, 0.1);
-        let mut o2 = solve2.solve_within(model, &mut st, &both, &posture, Some(&collision), bounds);
+        // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve),
+        // over the pairs prepared at the stage-1 answer
+        // … and every stage-1 position task's point within `stage1_tolerance_m` of where stage 1
+        // put it (hard, beside the collision rows)
+        let held = stage1
+            .iter()
+            .filter(|t| t.position_weight > 0.0 && cfg.stage2_holds_stage1)
+            .map(|t| HeldPoint { link: t.link, point_in_link: t.point_in_link, held_in_world: (poses[t.link] * Point3::from(t.point_in_link)).coords })
+            .collect();
+        let hold = Stage1Hold::new(Some(&collision), held, cfg.stage1_tolerance_m);
+        let stage2_constraints: &dyn StepConstraints = &hold;
+        let mut o2 = solve2.solve_within(model, &mut st, &both, &posture, Some(stage2_constraints), bounds);
         collision.release();
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut summary = collision.summary(&poses, 0.001);
@@ -377,7 +427,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             // two hulls (or a hull and the floor) still overlap when the iterations ran out: keep
             // iterating, over every pair, with 4× the iterations (a pair inside its clearance but
             // still apart is left as it is: the clearance is a buffer, not contact)
-            let first = repair.solve_within(model, &mut st, &both, &posture, Some(&collision), bounds);
+            let first = repair.solve_within(model, &mut st, &both, &posture, Some(stage2_constraints), bounds);
             o2.iterations += first.iterations;
             repaired_frames.push(f);
             model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
@@ -388,7 +438,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                 // were apart (self-collision does not depend on the root), and keep that if it
                 // overlaps less
                 let mut again = IkState { world_from_root: st.world_from_root, q: posture_base.q.clone() };
-                let o = repair.solve_within(model, &mut again, &both, &posture, Some(&collision), bounds);
+                let o = repair.solve_within(model, &mut again, &both, &posture, Some(stage2_constraints), bounds);
                 o2.iterations += o.iterations;
                 model.forward_kinematics_into(&again.world_from_root, &again.q, &mut poses)?;
                 let second = collision.summary(&poses, 0.001);
@@ -418,11 +468,12 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             *worst = worst.max(b - a);
             drift = drift.max(b - a);
         }
+        if std::env::var("DBG").is_ok() { eprintln!("F {f} c1 {} it2 {} v2 {:.2e} drift {:.2e} bound {}", stage1_constrained_frames.last() == Some(&f), o2.iterations, o2.violation_m, drift, stage1_bound); }
         drift_max = drift_max.max(drift);
         if drift > cfg.stage1_tolerance_m {
             drift_frames += 1;
         }
-        iterations += o1.iterations + o2.iterations;
+        iterations += stage1_iterations + o2.iterations;
         // keep every sole point at or above the floor
         let mut lowest = f64::INFINITY;
         for &(fl, mirror) in &foot_links {
@@ -492,6 +543,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         collision_pairs_checked: collision.pair_count(),
         repaired_frames,
         restarted_frames,
+        stage1_constrained_frames,
         proxy_collision_frames,
         deepest_proxy_collision: closest,
         active_collision_constraints: active_constraints,

@@ -409,6 +409,15 @@ impl SelfCollisionModel {
         moved_by(&now, &rec.pose_then, rec.reach_m)
     }
 
+    /// The largest clearance − gap over the pairs and floor links closer than their clearance
+    /// + `within_m` at a pose (m; −∞ when none is): > 0 is the worst violation, > −`within_m`
+    /// says some constraint is within `within_m` of binding.
+    pub fn worst_violation(&self, poses: &[Isometry3<f64>], within_m: f64) -> f64 {
+        let mut worst = f64::NEG_INFINITY;
+        self.near(poses, within_m.max(0.0), |n| worst = worst.max(n.clearance_m - n.contact.gap_m));
+        worst
+    }
+
     /// One pass over every pair at a pose: the total violation, the deepest overlap (gap < 0),
     /// and the constraints at or inside their clearance + `active_tol` (link names).
     pub fn summary(&self, poses: &[Isometry3<f64>], active_tol: f64) -> CollisionSummary {

@@ -73,3 +73,81 @@ fn joint_limits_hold_on_unreachable_targets() {
         assert!(*q >= l.lower_rad && *q <= l.upper_rad, "{} = {q} outside [{}, {}]", model.joints[k].name, l.lower_rad, l.upper_rad);
     }
 }
+
+/// A random standing-ish configuration, a hand held where it is and an elbow target 20 cm off:
+/// returns the hand's move (m, by FK) after the solve with and without the hold.
+fn held_hand_moves(seed: u64) -> (f64, f64) {
+    use mimic::retarget::{HeldPoint, Stage1Hold};
+    let model = crate::common::g1_model();
+    let mut rng = crate::common::rng(seed);
+    let q0 = crate::common::random_q(&model, &mut rng);
+    let root = Isometry3::translation(0.0, 0.0, 0.78);
+    let poses = model.forward_kinematics(&root, &q0).unwrap();
+    let (hand, elbow) = (model.link_id("left_wrist_yaw_link").unwrap(), model.link_id("left_elbow_link").unwrap());
+    let hand_then = poses[hand].translation.vector;
+    let tasks = vec![
+        IkTask { link: hand, point_in_link: Vector3::zeros(), target_in_world: hand_then, target_rotation: None, position_weight: 10.0, rotation_weight: 0.0 },
+        IkTask { link: elbow, point_in_link: Vector3::zeros(), target_in_world: poses[elbow].translation.vector + Vector3::new(0.0, 0.2, -0.1), target_rotation: None, position_weight: 1.0, rotation_weight: 0.0 },
+    ];
+    let solver = IkSolver { max_iterations: 50, fixed_root: true, ..IkSolver::default() };
+    let moved = |hold: Option<&Stage1Hold>| {
+        let mut state = IkState { world_from_root: root, q: q0.clone() };
+        solver.solve_constrained(&model, &mut state, &tasks, &q0, hold.map(|h| h as &dyn mimic::retarget::StepConstraints));
+        (model.forward_kinematics(&state.world_from_root, &state.q).unwrap()[hand].translation.vector - hand_then).norm()
+    };
+    let hold = Stage1Hold::new(None, vec![HeldPoint { link: hand, point_in_link: Vector3::zeros(), held_in_world: hand_then }], 0.002);
+    (moved(None), moved(Some(&hold)))
+}
+
+#[test]
+fn a_held_hand_stays_within_the_tolerance_while_its_elbow_is_pulled_away() {
+    let mut free_worst = 0.0f64;
+    let mut held_worst = 0.0f64;
+    for seed in 0..8 {
+        let (free, held) = held_hand_moves(100 + seed);
+        free_worst = free_worst.max(free);
+        held_worst = held_worst.max(held);
+    }
+    println!("hand moved by the elbow's pull: up to {:.1} mm free, {:.3} mm held (tolerance 2 mm)", 1e3 * free_worst, 1e3 * held_worst);
+    // the pull does move a free hand (weights alone give way), and the hold keeps it within
+    // 2 mm + the solver's violation tolerance (0.1 mm)
+    assert!(free_worst > 0.004, "the case does not pull the hand");
+    assert!(held_worst <= 0.0021, "{held_worst}");
+}
+
+#[test]
+fn a_held_point_row_is_the_derivative_of_its_distance() {
+    use mimic::retarget::{HeldPoint, Stage1Hold, StepConstraints};
+    let model = crate::common::g1_model();
+    let mut rng = crate::common::rng(7);
+    let tau = 0.002;
+    for _ in 0..5 {
+        let q = crate::common::random_q(&model, &mut rng);
+        let root = crate::common::random_pose(&mut rng);
+        let state = IkState { world_from_root: root, q: q.clone() };
+        let poses = model.forward_kinematics(&root, &q).unwrap();
+        let hand = model.link_id("right_wrist_yaw_link").unwrap();
+        let point = Vector3::new(0.03, -0.01, 0.02);
+        let p = poses[hand] * nalgebra::Point3::from(point);
+        // held 5 mm away, so the point has its row: −n·J Δ ≥ |d| − τ
+        let held = p.coords + Vector3::new(0.003, -0.004, 0.0);
+        let hold = Stage1Hold::new(None, vec![HeldPoint { link: hand, point_in_link: point, held_in_world: held }], tau);
+        let mut rows = Vec::new();
+        hold.linearise(&model, &state, &poses, &mut rows);
+        assert_eq!(rows.len(), 1);
+        assert!((rows[0].b - (0.005 - tau)).abs() < 1e-12);
+        // τ − |d| along each joint by central differences equals a (the row is of τ − |d|)
+        let g = |q: &[f64]| {
+            let poses = model.forward_kinematics(&root, q).unwrap();
+            tau - ((poses[hand] * nalgebra::Point3::from(point)).coords - held).norm()
+        };
+        for k in 0..model.dof() {
+            let h = 1e-6;
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[k] += h;
+            qm[k] -= h;
+            let fd = (g(&qp) - g(&qm)) / (2.0 * h);
+            assert!((rows[0].a[6 + k] - fd).abs() < 1e-6, "joint {k}: row {} vs fd {fd}", rows[0].a[6 + k]);
+        }
+    }
+}

@@ -277,3 +277,27 @@ fn a_walk_turned_about_the_vertical_gives_the_same_joint_motion() {
     println!("walk turned by {turn_by:.2} rad to head along −x: worst joint {worst_q:.2e} rad, root {worst_p:.2e} m, root rotation {worst_r:.2e} rad");
     assert!(worst_q < 1e-3 && worst_p < 1e-3 && worst_r < 1e-3);
 }
+
+#[test]
+fn stage_two_keeps_stage_one_hands_and_feet_where_collisions_push_them() {
+    // CMU 02_06 swings the hands past the hips: without the constraints in stage 1 and the hold
+    // in stage 2, stage 2 pushed a hand out of the hip by several cm
+    let clip = crate::human_in::shared().join("mocap/cmu/02_06.amc");
+    let mut loose = Config::default();
+    loose.retarget.stage1_avoids_collision = false;
+    loose.retarget.stage2_holds_stage1 = false;
+    let (held, free) = (retarget(&clip).stats, retarget_with(&clip, &loose).stats);
+    println!(
+        "stage-1 drift: {:.2} mm in {} frames held ({} frames solved under the constraints in stage 1), {:.1} mm in {} frames without",
+        1e3 * held.stage1_drift_max_m,
+        held.stage1_drift_frames,
+        held.stage1_constrained_frames.len(),
+        1e3 * free.stage1_drift_max_m,
+        free.stage1_drift_frames
+    );
+    assert!(free.stage1_drift_max_m > 0.01, "the clip does not exercise the hold");
+    let tau = Config::default().retarget.stage1_tolerance_m;
+    // the tolerance, plus the solver's 0.1 mm violation tolerance
+    assert!(held.stage1_drift_max_m <= tau + 1e-4 && held.stage1_drift_frames == 0);
+    assert!(held.proxy_collision_frames.is_empty());
+}
