@@ -71,15 +71,16 @@ pub struct RetargetSection {
     /// human limb segment demands more (default true: the quality bar's speed line; the URDF
     /// velocity limits hold either way).
     pub cap_joint_speed: bool,
-    /// Stage-1 drift that stage 2 may cause (m; default 0.002): with `stage2_holds_stage1` a
-    /// hard bound, and frames over it are reported either way.
+    /// Stage-1 drift stage 2 may cause, the growth of a stage-1 position task's error (m;
+    /// default 0.002): with `stage2_holds_stage1` a hard bound, and frames over it are reported
+    /// either way.
     pub stage1_tolerance_m: f64,
     /// Stage 1 keeps the self-collision and floor constraints too, in frames where its
     /// unconstrained answer violates one (default true: otherwise stage 2 pushes a hand out of
     /// the hip it was placed in, 71 mm on CMU 02_06, undoing stage 1).
     pub stage1_avoids_collision: bool,
-    /// Stage 2 keeps every stage-1 position task's point within `stage1_tolerance_m` of where
-    /// stage 1 put it (a hard constraint beside the collision ones; default true: with the
+    /// Stage 2 may not let any stage-1 position task's error grow by more than
+    /// `stage1_tolerance_m` (a hard constraint beside the collision ones; default true: with the
     /// ×`stage1_weight_in_stage2` weights alone stage 2 still moved the kick's hand 3.1 mm).
     pub stage2_holds_stage1: bool,
     /// IK iterations per stage and frame, warm-started from the previous frame (default 10: more

@@ -194,48 +194,57 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
 /// r = b − AΔ₀ (then Δ = Δ₀ + H⁻¹Aᵀλ), by the Lawson–Hanson active set: add the most violated
 /// row, solve S_PP λ_P = r_P over the positive set P, and step back to the boundary whenever
 /// some λ would turn negative. S_PP gets a 1e-10 relative ridge, so rows that depend on each
-/// other (more rows than joints, or a patch's corners) cannot make it singular; H⁻¹aᵢ is only
-/// computed for rows that enter P. The `frozen` step columns (a held root, joints at a limit) are
+/// other (more rows than joints, or a patch's corners) cannot make it singular; H⁻¹aᵢ, and
+/// aⱼ·H⁻¹aᵢ for every row j, are only computed for rows that enter P. The `frozen` step columns (a held root, joints at a limit) are
 /// zeroed in the rows.
 fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool]) -> DVector<f64> {
     let m = rows.len();
-    // Δ₀ and every H⁻¹aᵢ are zero in the frozen columns, so aᵢ·Δ needs no mask; H⁻¹aᵢ does
-    let masked = |i: usize| -> DVector<f64> {
-        let mut ai = rows[i].a.clone();
-        for (c, f) in frozen.iter().enumerate() {
-            if *f {
-                ai[c] = 0.0;
-            }
-        }
-        ai
-    };
-    let movable: Vec<bool> = rows.iter().map(|r| (0..r.a.len()).filter(|&c| !frozen[c]).map(|c| r.a[c] * r.a[c]).sum::<f64>() > 1e-12).collect();
-    let a: Vec<&DVector<f64>> = rows.iter().map(|r| &r.a).collect();
+    // a row with nothing movable cannot enter P (its S entry would be 0)
+    let movable = |i: usize| rows[i].a.iter().zip(frozen).filter(|(_, f)| !**f).map(|(x, _)| x * x).sum::<f64>() > 1e-12;
+    // aᵢ·Δ₀ for every row, and for each row j that has entered P the column aᵢ·H⁻¹aⱼ over all
+    // rows i: then aᵢ·Δ = aᵢ·Δ₀ + Σⱼ λⱼ aᵢ·H⁻¹aⱼ and S_PP are read off, with no dot products
+    // over the step's columns inside the iterations
+    let a_delta0: Vec<f64> = rows.iter().map(|r| r.a.dot(delta0)).collect();
     let mut y: Vec<Option<DVector<f64>>> = vec![None; m];
+    let mut column: Vec<Option<Vec<f64>>> = vec![None; m];
     let mut lambda = vec![0.0f64; m];
     let mut positive: Vec<usize> = Vec::new();
-    let mut delta = delta0.clone();
+    let mut in_p = vec![false; m];
+    let mut a_delta = a_delta0.clone();
     // violation tolerance of a row (m): far below the clearances, above round-off
     const TOL: f64 = 1e-9;
     for _ in 0..2 * m + 2 {
         // the most violated row outside P
         let worst = (0..m)
-            .filter(|i| movable[*i] && !positive.contains(i))
-            .map(|i| (i, b[i] - a[i].dot(&delta)))
+            .filter(|&i| !in_p[i])
+            .map(|i| (i, b[i] - a_delta[i]))
             .filter(|(_, w)| *w > TOL)
+            .filter(|(i, _)| movable(*i))
             .max_by(|x, y| x.1.total_cmp(&y.1));
         let Some((entering, _)) = worst else { break };
         positive.push(entering);
-        y[entering] = Some(ch.solve(&masked(entering)));
+        in_p[entering] = true;
+        if y[entering].is_none() {
+            // H⁻¹aᵢ with the frozen columns masked: H is the identity there and uncoupled, so
+            // solving with the whole row and zeroing those entries is the same
+            let mut yi = ch.solve(&rows[entering].a);
+            for (c, f) in frozen.iter().enumerate() {
+                if *f {
+                    yi[c] = 0.0;
+                }
+            }
+            column[entering] = Some(rows.iter().map(|r| r.a.dot(&yi)).collect());
+            y[entering] = Some(yi);
+        }
         // inner loop: the unconstrained λ over P, stepping back while some turn non-positive
         loop {
             let k = positive.len();
             let mut s = DMatrix::<f64>::zeros(k, k);
             let mut r = DVector::<f64>::zeros(k);
             for (u, &i) in positive.iter().enumerate() {
-                r[u] = b[i] - a[i].dot(delta0);
+                r[u] = b[i] - a_delta0[i];
                 for (v, &j) in positive.iter().enumerate() {
-                    s[(u, v)] = a[i].dot(y[j].as_ref().expect("rows in P have H⁻¹a"));
+                    s[(u, v)] = column[j].as_ref().expect("rows in P have their column")[i];
                 }
             }
             let ridge = 1e-10 * (0..k).map(|u| s[(u, u)]).fold(0.0, f64::max) + 1e-300;
@@ -263,6 +272,7 @@ fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[Step
                 let keep = lambda[i] > 1e-14 * (1.0 + lambda[i].abs());
                 if !keep {
                     lambda[i] = 0.0;
+                    in_p[i] = false;
                 }
                 keep
             });
@@ -270,10 +280,17 @@ fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[Step
                 break;
             }
         }
-        delta.copy_from(delta0);
-        for &i in &positive {
-            delta.axpy(lambda[i], y[i].as_ref().expect("rows in P have H⁻¹a"), 1.0);
+        a_delta.copy_from_slice(&a_delta0);
+        for &j in &positive {
+            let col = column[j].as_ref().expect("rows in P have their column");
+            for (ad, c) in a_delta.iter_mut().zip(col) {
+                *ad += lambda[j] * c;
+            }
         }
+    }
+    let mut delta = delta0.clone();
+    for &i in &positive {
+        delta.axpy(lambda[i], y[i].as_ref().expect("rows in P have H⁻¹a"), 1.0);
     }
     delta
 }

@@ -6,8 +6,8 @@
 //! convergence, under the self-collision and floor constraints in frames where its answer
 //! without them violates one; (2) the same tasks ×`stage1_weight_in_stage2` plus hips, knees,
 //! shoulders and elbows, moving the joints only (the root stays where stage 1 put it), under the
-//! constraints and with every stage-1 point held within `stage1_tolerance_m` of where stage 1
-//! put it (`stage1_hold.rs`). The stage of each
+//! constraints and with no stage-1 task's error growing by more than `stage1_tolerance_m`
+//! (`stage1_hold.rs`). The stage of each
 //! correspondence is the robot config's. Joint limits are hard (the
 //! solver's box), and so are the URDF velocity limits (a ±limit·dt box about the previous
 //! frame; in frames where no human limb segment turns faster than `joint_speed_cap_rad_s`,
@@ -412,12 +412,15 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // over the pairs prepared at the stage-1 answer
         // … and every stage-1 position task's point within `stage1_tolerance_m` of where stage 1
         // put it (hard, beside the collision rows)
-        let held = stage1
+        // … and no stage-1 position task's error grows by more than `stage1_tolerance_m` (hard,
+        // beside the collision rows)
+        let held: Vec<HeldPoint> = stage1
             .iter()
-            .filter(|t| t.position_weight > 0.0 && cfg.stage2_holds_stage1)
-            .map(|t| HeldPoint { link: t.link, point_in_link: t.point_in_link, held_in_world: (poses[t.link] * Point3::from(t.point_in_link)).coords })
+            .zip(&err1)
+            .filter(|(t, _)| t.position_weight > 0.0 && cfg.stage2_holds_stage1)
+            .map(|(t, e)| HeldPoint { link: t.link, point_in_link: t.point_in_link, centre_in_world: t.target_in_world, radius_m: e + cfg.stage1_tolerance_m })
             .collect();
-        let hold = Stage1Hold::new(Some(&collision), held, cfg.stage1_tolerance_m);
+        let hold = Stage1Hold::new(Some(&collision), held);
         let stage2_constraints: &dyn StepConstraints = &hold;
         let mut o2 = solve2.solve_within(model, &mut st, &both, &posture, Some(stage2_constraints), bounds);
         collision.release();

@@ -1,8 +1,9 @@
-//! Stage 2's hold on stage 1: every stage-1 position task's point stays within the tolerance τ
-//! of where stage 1 put it, a constraint τ − |d(x)| ≥ 0 with d = p(x) − p₁, kept beside the
+//! Stage 2's hold on stage 1: no stage-1 position task's error grows by more than the tolerance
+//! τ, i.e. its point stays in the sphere about its target of radius r = e₁ + τ (e₁ the error
+//! stage 1 left), a constraint r − |d(x)| ≥ 0 with d = p(x) − target, kept beside the
 //! self-collision ones. Linearised (n = d/|d|, J the point's Jacobian) it is the row
-//! −nᵀJ·Δ ≥ |d| − τ, added for points already more than τ/2 away (nearer, the direction is
-//! noise); the line search judges the exact distance, and a point that has gone past τ/2
+//! −nᵀJ·Δ ≥ |d| − r, added for points more than r/2 from the centre (nearer, the direction is
+//! noise); the line search judges the exact distance, and a point that has gone past r/2
 //! without a row makes the linearisation stale, so the next iteration has its row. A sphere,
 //! not a box: it turns with the motion and is its own mirror image, so a turned or mirrored
 //! motion is held alike.
@@ -14,43 +15,43 @@ use nalgebra::{DVector, Isometry3, Point3, Vector3};
 use super::ik_solver::{IkState, StepConstraint, StepConstraints};
 use crate::robot::{LinkId, RobotModel};
 
-/// One held point: a point on a link and where stage 1 left it (world).
+/// One held point: a point on a link kept within `radius_m` of a world point (its task's
+/// target, r = stage-1 error + τ).
 #[derive(Debug, Clone)]
 pub struct HeldPoint {
     pub link: LinkId,
     pub point_in_link: Vector3<f64>,
-    pub held_in_world: Vector3<f64>,
+    pub centre_in_world: Vector3<f64>,
+    pub radius_m: f64,
 }
 
 /// The held points, and the constraints they are kept beside (self-collision, floor).
 pub struct Stage1Hold<'a> {
     pub inner: Option<&'a dyn StepConstraints>,
     pub points: Vec<HeldPoint>,
-    /// Largest distance a held point may move (m).
-    pub tolerance_m: f64,
     /// Which points got a row at the last linearisation.
     with_row: RefCell<Vec<bool>>,
 }
 
 impl<'a> Stage1Hold<'a> {
-    pub fn new(inner: Option<&'a dyn StepConstraints>, points: Vec<HeldPoint>, tolerance_m: f64) -> Self {
+    pub fn new(inner: Option<&'a dyn StepConstraints>, points: Vec<HeldPoint>) -> Self {
         let n = points.len();
-        Self { inner, points, tolerance_m, with_row: RefCell::new(vec![false; n]) }
+        Self { inner, points, with_row: RefCell::new(vec![false; n]) }
     }
 
-    /// Whether a point is far enough from its hold for its row's direction to mean something.
-    fn needs_row(&self, d: &Vector3<f64>) -> bool {
-        d.norm() > 0.5 * self.tolerance_m
+    /// Whether a point is far enough from its centre for its row's direction to mean something.
+    fn needs_row(p: &HeldPoint, d: &Vector3<f64>) -> bool {
+        d.norm() > 0.5 * p.radius_m
     }
 
-    /// d = p(x) − p₁ of each held point.
+    /// d = p(x) − centre of each held point.
     fn offsets<'p>(&'p self, poses: &'p [Isometry3<f64>]) -> impl Iterator<Item = (&'p HeldPoint, Vector3<f64>)> + 'p {
-        self.points.iter().map(move |p| (p, (poses[p.link] * Point3::from(p.point_in_link)).coords - p.held_in_world))
+        self.points.iter().map(move |p| (p, (poses[p.link] * Point3::from(p.point_in_link)).coords - p.centre_in_world))
     }
 
-    /// Σ max(0, |d| − τ) over the held points (m).
+    /// Σ max(0, |d| − r) over the held points (m).
     fn hold_violation(&self, poses: &[Isometry3<f64>]) -> f64 {
-        self.offsets(poses).map(|(_, d)| (d.norm() - self.tolerance_m).max(0.0)).sum()
+        self.offsets(poses).map(|(p, d)| (d.norm() - p.radius_m).max(0.0)).sum()
     }
 }
 
@@ -62,7 +63,7 @@ impl StepConstraints for Stage1Hold<'_> {
         let cols = 6 + model.dof();
         let mut with_row = self.with_row.borrow_mut();
         for (k, (p, d)) in self.offsets(poses).enumerate() {
-            with_row[k] = self.needs_row(&d);
+            with_row[k] = Self::needs_row(p, &d);
             if !with_row[k] {
                 continue;
             }
@@ -70,7 +71,7 @@ impl StepConstraints for Stage1Hold<'_> {
             let n = d / dist;
             let jac = model.point_jacobian(poses, &state.world_from_root, p.link, &p.point_in_link);
             let a = DVector::from_iterator(cols, (0..cols).map(|c| -(n.x * jac[(0, c)] + n.y * jac[(1, c)] + n.z * jac[(2, c)])));
-            out.push(StepConstraint { a, b: dist - self.tolerance_m });
+            out.push(StepConstraint { a, b: dist - p.radius_m });
         }
     }
 
@@ -84,6 +85,6 @@ impl StepConstraints for Stage1Hold<'_> {
 
     fn stale(&self, poses: &[Isometry3<f64>]) -> bool {
         let with_row = self.with_row.borrow();
-        self.inner.is_some_and(|c| c.stale(poses)) || self.offsets(poses).enumerate().any(|(k, (_, d))| !with_row[k] && self.needs_row(&d))
+        self.inner.is_some_and(|c| c.stale(poses)) || self.offsets(poses).enumerate().any(|(k, (p, d))| !with_row[k] && Self::needs_row(p, &d))
     }
 }

@@ -95,7 +95,8 @@ fn held_hand_moves(seed: u64) -> (f64, f64) {
         solver.solve_constrained(&model, &mut state, &tasks, &q0, hold.map(|h| h as &dyn mimic::retarget::StepConstraints));
         (model.forward_kinematics(&state.world_from_root, &state.q).unwrap()[hand].translation.vector - hand_then).norm()
     };
-    let hold = Stage1Hold::new(None, vec![HeldPoint { link: hand, point_in_link: Vector3::zeros(), held_in_world: hand_then }], 0.002);
+    // the hand starts on its target: held within 2 mm of it
+    let hold = Stage1Hold::new(None, vec![HeldPoint { link: hand, point_in_link: Vector3::zeros(), centre_in_world: hand_then, radius_m: 0.002 }]);
     (moved(None), moved(Some(&hold)))
 }
 
@@ -129,9 +130,9 @@ fn a_held_point_row_is_the_derivative_of_its_distance() {
         let hand = model.link_id("right_wrist_yaw_link").unwrap();
         let point = Vector3::new(0.03, -0.01, 0.02);
         let p = poses[hand] * nalgebra::Point3::from(point);
-        // held 5 mm away, so the point has its row: −n·J Δ ≥ |d| − τ
+        // held within τ of a centre 5 mm away, so the point has its row: −n·J Δ ≥ |d| − τ
         let held = p.coords + Vector3::new(0.003, -0.004, 0.0);
-        let hold = Stage1Hold::new(None, vec![HeldPoint { link: hand, point_in_link: point, held_in_world: held }], tau);
+        let hold = Stage1Hold::new(None, vec![HeldPoint { link: hand, point_in_link: point, centre_in_world: held, radius_m: tau }]);
         let mut rows = Vec::new();
         hold.linearise(&model, &state, &poses, &mut rows);
         assert_eq!(rows.len(), 1);
