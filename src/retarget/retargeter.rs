@@ -408,12 +408,9 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             .map(|t| IkTask { position_weight: t.position_weight * cfg.stage1_weight_in_stage2, rotation_weight: t.rotation_weight * cfg.stage1_weight_in_stage2, ..t.clone() })
             .collect();
         both.extend(stage2);
-        // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve),
-        // over the pairs prepared at the stage-1 answer
-        // … and every stage-1 position task's point within `stage1_tolerance_m` of where stage 1
-        // put it (hard, beside the collision rows)
-        // … and no stage-1 position task's error grows by more than `stage1_tolerance_m` (hard,
-        // beside the collision rows)
+        // stage 2 keeps every capsule pair and floor link apart (hard constraints in the solve,
+        // over the pairs prepared at the stage-1 answer), and no stage-1 position task's error
+        // grows by more than `stage1_tolerance_m` (hard, beside the collision rows)
         let held: Vec<HeldPoint> = stage1
             .iter()
             .zip(&err1)
@@ -471,7 +468,6 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             *worst = worst.max(b - a);
             drift = drift.max(b - a);
         }
-        if std::env::var("DBG").is_ok() { eprintln!("F {f} c1 {} it2 {} v2 {:.2e} drift {:.2e} bound {}", stage1_constrained_frames.last() == Some(&f), o2.iterations, o2.violation_m, drift, stage1_bound); }
         drift_max = drift_max.max(drift);
         if drift > cfg.stage1_tolerance_m {
             drift_frames += 1;
