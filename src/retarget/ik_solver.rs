@@ -338,6 +338,10 @@ impl IkSolver {
         let mut jac = DMatrix::<f64>::zeros(rows, cols);
         let mut err = DVector::<f64>::zeros(rows);
         let mut trial_err = DVector::<f64>::zeros(rows);
+        // the merit's l1 term counts violation beyond `violation_tolerance_m` only: a step that
+        // slides along an active constraint leaves its curved surface by second-order amounts
+        // (tens of µm), and charging those rejected nearly every full step near a contact
+        let penalty = |v: f64| self.constraint_penalty * (v - self.violation_tolerance_m).max(0.0);
         let posture_cost = |s: &IkState| -> f64 { self.posture_weight * s.q.iter().zip(posture).map(|(q, p)| (q - p) * (q - p)).sum::<f64>() };
         let (mut pmax, mut rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
         // the linearised rows about x_ref, and their violation at a state
@@ -355,7 +359,7 @@ impl IkSolver {
             linear.iter().map(|r| (r.b - r.a.dot(d)).max(0.0)).sum()
         };
         let mut violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
-        let mut cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
+        let mut cost = err.norm_squared() + posture_cost(state) + penalty(violated);
         let mut exact_violation = None;
         let mut iterations = 0;
         let mut cons_b: Vec<f64> = Vec::new();
@@ -391,7 +395,7 @@ impl IkSolver {
                         linear.clear();
                         c.linearise(model, state, &poses, &mut linear);
                         violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
-                        cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
+                        cost = err.norm_squared() + posture_cost(state) + penalty(violated);
                     }
                 }
                 // the rows at this iterate: a·Δ ≥ b − a·(x − x_ref)
@@ -476,7 +480,7 @@ impl IkSolver {
                         }
                         None => 0.0,
                     };
-                    let c = trial_err.norm_squared() + posture_cost(&trial) + self.constraint_penalty * v;
+                    let c = trial_err.norm_squared() + posture_cost(&trial) + penalty(v);
                     if c < cost {
                         accepted = Some((trial, c, v));
                         break;
@@ -515,13 +519,13 @@ impl IkSolver {
             linear.clear();
             c.linearise(model, state, &poses, &mut linear);
             violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
-            cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
+            cost = err.norm_squared() + posture_cost(state) + penalty(violated);
         }
         let violated = match (constraints, exact_violation) {
             (Some(c), None) => c.violation(&poses),
             (_, v) => v.unwrap_or(0.0),
         };
-        cost = err.norm_squared() + posture_cost(state) + self.constraint_penalty * violated;
+        cost = err.norm_squared() + posture_cost(state) + penalty(violated);
         IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax, violation_m: violated, cost }
     }
 }
