@@ -13,7 +13,8 @@
 //! a_i·Δ ≥ b_i, make each step the QP  min ½ΔᵀHΔ − gᵀΔ  s.t. a_i·Δ ≥ b_i  (H, g the system
 //! above), solved through its dual: Δ = Δ₀ + Σ λ_i H⁻¹a_i with λ ≥ 0 minimising
 //! ½λᵀ(A H⁻¹ Aᵀ)λ − λᵀ(b − AΔ₀), by the Lawson–Hanson active set (`constrained_step`).
-//! Steps are then accepted on the merit cost + ρ·Σ max(0, violation_i) (an exact l1 penalty).
+//! Steps are then accepted on the merit cost + ρ·max(0, Σ max(0, violation_i) − tol) (an exact
+//! l1 penalty, blind to the total violation that counts as satisfied).
 //! The rows are linearised once and kept while the task iterations converge; the exact
 //! violation is then measured and the rows re-linearised where it is still off
 //! (`solve_constrained`).
