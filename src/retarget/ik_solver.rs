@@ -69,7 +69,7 @@ pub struct IkOutcome {
     pub max_rotation_error_rad: f64,
     /// Total constraint violation at the end (m; 0 without constraints).
     pub violation_m: f64,
-    /// The merit at the end: |W^½ e|² + w_p|q − q_posture|² + ρ·violation.
+    /// The merit at the end: |W^½ e|² + w_p|q − q_posture|² + ρ·max(0, violation − tol).
     pub cost: f64,
 }
 
