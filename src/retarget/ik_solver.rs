@@ -196,8 +196,8 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
 /// row, solve S_PP λ_P = r_P over the positive set P, and step back to the boundary whenever
 /// some λ would turn negative. S_PP gets a 1e-10 relative ridge, so rows that depend on each
 /// other (more rows than joints, or a patch's corners) cannot make it singular; H⁻¹aᵢ, and
-/// aⱼ·H⁻¹aᵢ for every row j, are only computed for rows that enter P. The `frozen` step columns (a held root, joints at a limit) are
-/// zeroed in the rows.
+/// aⱼ·H⁻¹aᵢ for every row j, are only computed for rows that enter P. The `frozen` step
+/// columns (a held root, joints at a limit) are zeroed in the rows.
 fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool]) -> DVector<f64> {
     let m = rows.len();
     // a row with nothing movable cannot enter P (its S entry would be 0)

@@ -21,7 +21,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::human_targets::{HumanTargets, require};
-use super::{HeldPoint, IkSolver, IkState, IkTask, RetargetError, SelfCollisionModel, Stage1Hold, StepConstraints};
+use super::{HeldPoint, IkSolver, IkState, IkTask, RetargetError, SelfCollisionModel, Stage1Hold};
 use crate::body::{BodyJoint, HumanMotion, median};
 use crate::config::RetargetSection;
 use crate::robot::{CollisionMeshes, CorrespondenceKind, RobotConfig, RobotModel, RobotMotion};
@@ -402,7 +402,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             stage1_bound = collision.worst_violation(&poses, cfg.stage1_tolerance_m) > -cfg.stage1_tolerance_m;
             stage1_constrained_frames.push(f);
         }
-        let err1 = task_errors(model, &st, &stage1, &mut poses);
+        // (`poses` are at stage 1's answer: both paths above end with its FK)
+        let err1 = position_errors(&stage1, &poses);
         let mut both: Vec<IkTask> = stage1
             .iter()
             .map(|t| IkTask { position_weight: t.position_weight * cfg.stage1_weight_in_stage2, rotation_weight: t.rotation_weight * cfg.stage1_weight_in_stage2, ..t.clone() })
@@ -418,8 +419,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             .map(|(t, e)| HeldPoint { link: t.link, point_in_link: t.point_in_link, centre_in_world: t.target_in_world, radius_m: e + cfg.stage1_tolerance_m })
             .collect();
         let hold = Stage1Hold::new(Some(&collision), held);
-        let stage2_constraints: &dyn StepConstraints = &hold;
-        let mut o2 = solve2.solve_within(model, &mut st, &both, &posture, Some(stage2_constraints), bounds);
+        let mut o2 = solve2.solve_within(model, &mut st, &both, &posture, Some(&hold), bounds);
         collision.release();
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut summary = collision.summary(&poses, 0.001);
@@ -427,7 +427,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             // two hulls (or a hull and the floor) still overlap when the iterations ran out: keep
             // iterating, over every pair, with 4× the iterations (a pair inside its clearance but
             // still apart is left as it is: the clearance is a buffer, not contact)
-            let first = repair.solve_within(model, &mut st, &both, &posture, Some(stage2_constraints), bounds);
+            let first = repair.solve_within(model, &mut st, &both, &posture, Some(&hold), bounds);
             o2.iterations += first.iterations;
             repaired_frames.push(f);
             model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
@@ -438,7 +438,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                 // were apart (self-collision does not depend on the root), and keep that if it
                 // overlaps less
                 let mut again = IkState { world_from_root: st.world_from_root, q: posture_base.q.clone() };
-                let o = repair.solve_within(model, &mut again, &both, &posture, Some(stage2_constraints), bounds);
+                let o = repair.solve_within(model, &mut again, &both, &posture, Some(&hold), bounds);
                 o2.iterations += o.iterations;
                 model.forward_kinematics_into(&again.world_from_root, &again.q, &mut poses)?;
                 let second = collision.summary(&poses, 0.001);
@@ -606,9 +606,15 @@ fn wrap_angle(a: f64) -> f64 {
     if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
 }
 
-/// Position error of each task at a state (m).
+/// Position error of each task at a state (m), after FK into `poses`.
 fn task_errors(model: &RobotModel, st: &IkState, tasks: &[IkTask], poses: &mut [Isometry3<f64>]) -> Vec<f64> {
     model.forward_kinematics_into(&st.world_from_root, &st.q, poses).expect("dof");
+    position_errors(tasks, poses)
+}
+
+/// Position error of each task at link poses already computed (m; 0 for a task without a
+/// position weight).
+fn position_errors(tasks: &[IkTask], poses: &[Isometry3<f64>]) -> Vec<f64> {
     tasks
         .iter()
         .map(|t| if t.position_weight > 0.0 { (poses[t.link] * Point3::from(t.point_in_link) - Point3::from(t.target_in_world)).norm() } else { 0.0 })

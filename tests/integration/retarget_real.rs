@@ -84,7 +84,6 @@ fn mirror_differences(config: &Config) -> (f64, f64, f64, Vec<String>, Vec<Strin
         for (j, (k, sign)) in map.iter().enumerate() {
             frame_worst = frame_worst.max((b.q[f][*k] - sign * a.q[f][j]).abs());
         }
-        if frame_worst > 1e-3 { let j = map.iter().enumerate().max_by(|x, y| (b.q[f][x.1.0] - x.1.1 * a.q[f][x.0]).abs().total_cmp(&(b.q[f][y.1.0] - y.1.1 * a.q[f][y.0]).abs())).unwrap().0; println!("f{f} worst {frame_worst:.4} joint {}", names[j]); }
         worst_q = worst_q.max(frame_worst);
         let (pa, pb) = (a.root_in_world[f], b.root_in_world[f]);
         worst_p = worst_p.max((pb - nalgebra::Vector3::new(pa.x, -pa.y, pa.z)).norm());
