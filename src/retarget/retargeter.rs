@@ -66,6 +66,10 @@ pub struct RetargetStats {
     /// Frames whose stage 1 was solved under the collision constraints (its unconstrained
     /// answer violated one, or the previous frame's constrained answer had one near binding).
     pub stage1_constrained_frames: Vec<usize>,
+    /// Frames whose stage 2, started at stage 1's answer plus the previous frame's stage-2
+    /// offset, ended outside the hold or collision constraints and was solved again from stage
+    /// 1's answer (the better of the two kept).
+    pub stage2_restarted_frames: Vec<usize>,
     /// Frames whose stage-2 solve ended with two hulls (or a hull and the floor) overlapping, and
     /// got 4× the iterations.
     pub repaired_frames: Vec<usize>,
@@ -290,7 +294,11 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let q_stand = robot.standing_q()?;
     let mut motion = RobotMotion { fps: human.fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
     let mut state: Option<IkState> = None;
-    let mut previous: Option<Vec<f64>> = None;
+    // the last two frames' stage-1 answers (joints only for the older), the last root target,
+    // and stage 2's change to stage 1's joints in the last frame: the next frame's starts
+    let mut stage1_last: Option<(IkState, Option<Vec<f64>>)> = None;
+    let mut last_root_target = Isometry3::identity();
+    let mut stage2_offset: Option<Vec<f64>> = None;
     let mut drift_max = 0.0f64;
     let mut drift_by_task = std::collections::BTreeMap::new();
     let mut drift_frames = 0;
@@ -302,6 +310,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let mut repaired_frames = Vec::new();
     let mut restarted_frames = Vec::new();
     let mut stage1_constrained_frames = Vec::new();
+    let mut stage2_restarted_frames = Vec::new();
     // whether the last constrained stage-1 answer had a constraint within tolerance of binding
     let mut stage1_bound = false;
     let mut poses = vec![Isometry3::identity(); model.links.len()];
@@ -349,17 +358,22 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             };
             if stage == 1 { stage1.push(task) } else { stage2.push(task) }
         }
-        let mut st = state.take().unwrap_or_else(|| IkState { world_from_root: Isometry3::from_parts(Translation3::from(root_pos), root_rot), q: q_stand.clone() });
-        let posture_base = st.clone();
-        // warm start one frame ahead: previous joints plus the previous frame's change (constant
-        // velocity), the root at its new target; the posture stays the previous frame
-        if let Some(prev) = &previous {
-            let lo_hi = model.joints.iter().map(|j| (j.limits.lower_rad, j.limits.upper_rad));
-            for ((q, p), (lo, hi)) in st.q.iter_mut().zip(prev).zip(lo_hi) {
-                *q = (2.0 * *q - p).clamp(lo, hi);
+        let root_target = Isometry3::from_parts(Translation3::from(root_pos), root_rot);
+        let posture_base = state.take().unwrap_or_else(|| IkState { world_from_root: root_target, q: q_stand.clone() });
+        // stage 1 starts one frame ahead of its own last answers (constant velocity; they
+        // differ from stage 2's, which also has knee and elbow targets, and starting from
+        // those made both stages walk the same ~0.1 rad back and forth every frame), the root
+        // keeping its last offset from its target; the posture stays the previous frame
+        let mut st = match &stage1_last {
+            Some((last, before)) => {
+                let lo_hi = model.joints.iter().map(|j| (j.limits.lower_rad, j.limits.upper_rad));
+                let q = last.q.iter().zip(before.as_ref().unwrap_or(&last.q)).zip(lo_hi).map(|((a, b), (lo, hi))| (2.0 * a - b).clamp(lo, hi)).collect();
+                let target_from_root = last_root_target.inverse() * last.world_from_root;
+                IkState { world_from_root: root_target * target_from_root, q }
             }
-        }
-        st.world_from_root = Isometry3::from_parts(Translation3::from(root_pos), root_rot);
+            None => posture_base.clone(),
+        };
+        last_root_target = root_target;
         // posture: the previous frame, pulled a little toward the standing pose (smooth, and the
         // redundant joints such as the wrists stay near neutral)
         let posture: Vec<f64> = posture_base.q.iter().zip(&q_stand).map(|(q, q0)| q + cfg.posture_to_standing * (q0 - q)).collect();
@@ -367,7 +381,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         // joint speeds stay within the URDF velocity limits, and under the speed cap where no
         // human limb demands more: a box of ±speed·dt about the previous frame (hard, like the
         // position limits)
-        let velocity_box: Option<(Vec<f64>, Vec<f64>)> = previous.as_ref().map(|_| {
+        let velocity_box: Option<(Vec<f64>, Vec<f64>)> = (f > 0).then(|| {
             let dt = 1.0 / human.fps;
             let capped = cfg.cap_joint_speed && !demanded(f);
             let speed = |j: &crate::robot::ActuatedJoint| if capped { j.limits.velocity_rad_per_s.min(cfg.joint_speed_cap_rad_s) } else { j.limits.velocity_rad_per_s };
@@ -416,10 +430,31 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             .iter()
             .zip(&err1)
             .filter(|(t, _)| t.position_weight > 0.0 && cfg.stage2_holds_stage1)
-            .map(|(t, e)| HeldPoint { link: t.link, point_in_link: t.point_in_link, centre_in_world: t.target_in_world, radius_m: e + cfg.stage1_tolerance_m })
+            .map(|(t, e)| HeldPoint { link: t.link, point_in_link: t.point_in_link, centre_in_world: t.target_in_world, radius_m: e + cfg.stage1_tolerance_m - solve2.violation_tolerance_m })
             .collect();
         let hold = Stage1Hold::new(Some(&collision), held);
+        // stage 2 starts at stage 1's answer plus the offset stage 2 added to it last frame
+        // (the solver clamps it into the limits and the velocity box)
+        let stage1_answer = st.clone();
+        if let Some(offset) = &stage2_offset {
+            for (q, d) in st.q.iter_mut().zip(offset) {
+                *q += d;
+            }
+        }
         let mut o2 = solve2.solve_within(model, &mut st, &both, &posture, Some(&hold), bounds);
+        if stage2_offset.is_some() && o2.violation_m > solve2.violation_tolerance_m {
+            // that start was too far outside the holds or the collision constraints for the
+            // iterations to get back inside: solve again from stage 1's answer, which keeps them
+            stage2_restarted_frames.push(f);
+            let mut again = stage1_answer.clone();
+            let o = solve2.solve_within(model, &mut again, &both, &posture, Some(&hold), bounds);
+            let iterations = o2.iterations + o.iterations;
+            if (o.violation_m, o.cost) < (o2.violation_m, o2.cost) {
+                st = again;
+                o2 = o;
+            }
+            o2.iterations = iterations;
+        }
         collision.release();
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         let mut summary = collision.summary(&poses, 0.001);
@@ -489,10 +524,12 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         motion.root_in_world.push(out.world_from_root.translation.vector);
         motion.world_from_root_rotation.push(out.world_from_root.rotation);
         motion.q.push(out.q.clone());
-        previous = Some(posture_base.q.clone());
+        stage2_offset = Some(st.q.iter().zip(&stage1_answer.q).map(|(q2, q1)| q2 - q1).collect());
+        stage1_last = Some((stage1_answer, stage1_last.take().map(|(last, _)| last.q)));
         state = Some(st);
     }
     let loop_s = t_loop.elapsed().as_secs_f64();
+
     // one pass over the joint speeds: URDF velocity limits and the cap
     let mut over_cap_frames = Vec::new();
     let mut over_cap_not_demanded = Vec::new();
@@ -543,6 +580,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         repaired_frames,
         restarted_frames,
         stage1_constrained_frames,
+        stage2_restarted_frames,
         proxy_collision_frames,
         deepest_proxy_collision: closest,
         active_collision_constraints: active_constraints,
