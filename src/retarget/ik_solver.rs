@@ -90,8 +90,9 @@ pub struct IkSolver {
     pub posture_weight: f64,
     /// Stop when the largest step component falls below this (rad or m; default 1e-6).
     pub min_step: f64,
-    /// … or when a step lowers the cost by less than this share (default 1e-10): near a
-    /// singularity (a straight limb) Gauss–Newton only halves its distance per step.
+    /// … or when a step lowers the cost by less than this share, or its quadratic model
+    /// predicts it would (then it is not taken) (default 1e-10): near a singularity (a straight
+    /// limb) Gauss–Newton only halves its distance per step.
     pub min_relative_gain: f64,
     /// ρ of the merit's l1 constraint penalty (1/m; default 1e5: well above any multiplier the
     /// task weights produce, so a step that trades violation for task error is never accepted).
@@ -468,45 +469,53 @@ impl IkSolver {
                         break;
                     }
                 }
-                let biggest = (0..n).map(|k| delta[6 + k].abs()).fold(0.0, f64::max);
-                let mut alpha = if biggest > self.max_step_rad { self.max_step_rad / biggest } else { 1.0 };
-                let mut accepted = None;
-                for _ in 0..6 {
-                    let trial = stepped(state, &delta, alpha, &lo, &hi);
-                    evaluate(model, &trial, tasks, &mut poses, &mut trial_err, None);
-                    let v = match constraints {
-                        Some(c) => {
-                            state_difference(&trial, &x_ref, &mut moved_from_ref);
-                            c.violation_near(&poses, &moved_from_ref)
+                // the step's predicted gain, 2gᵀΔ − ΔᵀHΔ (the model's decrease of the cost): once
+                // it is below `min_relative_gain` with the constraints kept, the step would not
+                // count, so stop here and save its trial and the Jacobian after it
+                let predicted = 2.0 * g.dot(&delta) - delta.dot(&(&h * &delta));
+                if violated <= self.violation_tolerance_m && predicted < self.min_relative_gain * cost {
+                    done = true;
+                } else {
+                    let biggest = (0..n).map(|k| delta[6 + k].abs()).fold(0.0, f64::max);
+                    let mut alpha = if biggest > self.max_step_rad { self.max_step_rad / biggest } else { 1.0 };
+                    let mut accepted = None;
+                    for _ in 0..6 {
+                        let trial = stepped(state, &delta, alpha, &lo, &hi);
+                        evaluate(model, &trial, tasks, &mut poses, &mut trial_err, None);
+                        let v = match constraints {
+                            Some(c) => {
+                                state_difference(&trial, &x_ref, &mut moved_from_ref);
+                                c.violation_near(&poses, &moved_from_ref)
+                            }
+                            None => 0.0,
+                        };
+                        let c = trial_err.norm_squared() + posture_cost(&trial) + penalty(v);
+                        if c < cost {
+                            accepted = Some((trial, c, v));
+                            break;
                         }
-                        None => 0.0,
+                        alpha *= 0.5;
+                    }
+                    let poses_at_trial = accepted.is_some();
+                    let stalled = match accepted {
+                        Some((next, c, v)) => {
+                            let moved = alpha * delta.amax();
+                            let relative_gain = (cost - c) / cost.max(1e-300);
+                            *state = next;
+                            cost = c;
+                            violated = v;
+                            exact_violation = None;
+                            // a violated row keeps the iteration going as long as steps are accepted
+                            moved < self.min_step || (relative_gain < self.min_relative_gain && violated <= self.violation_tolerance_m)
+                        }
+                        None => true,
                     };
-                    let c = trial_err.norm_squared() + posture_cost(&trial) + penalty(v);
-                    if c < cost {
-                        accepted = Some((trial, c, v));
-                        break;
+                    // an accepted trial was the last one evaluated: `poses` are at the new state
+                    (pmax, rmax) = if poses_at_trial { evaluate_at(model, state, tasks, &poses, &mut err, Some(&mut jac)) } else { evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac)) };
+                    done = stalled;
+                    if !stalled {
+                        continue;
                     }
-                    alpha *= 0.5;
-                }
-                let poses_at_trial = accepted.is_some();
-                let stalled = match accepted {
-                    Some((next, c, v)) => {
-                        let moved = alpha * delta.amax();
-                        let relative_gain = (cost - c) / cost.max(1e-300);
-                        *state = next;
-                        cost = c;
-                        violated = v;
-                        exact_violation = None;
-                        // a violated row keeps the iteration going as long as steps are accepted
-                        moved < self.min_step || (relative_gain < self.min_relative_gain && violated <= self.violation_tolerance_m)
-                    }
-                    None => true,
-                };
-                // an accepted trial was the last one evaluated: `poses` are at the new state
-                (pmax, rmax) = if poses_at_trial { evaluate_at(model, state, tasks, &poses, &mut err, Some(&mut jac)) } else { evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac)) };
-                done = stalled;
-                if !stalled {
-                    continue;
                 }
             }
             // converged on these rows, or due for a refresh: measure the real violation, and
