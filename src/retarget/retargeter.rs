@@ -455,9 +455,14 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             }
             o2.iterations = iterations;
         }
-        collision.release();
+        // the final check covers every pair: the prepared ones, unless some link has moved far
+        // enough for a pair left out to count
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
+        if !collision.prepared_covers(&poses, 0.001) {
+            collision.release();
+        }
         let mut summary = collision.summary(&poses, 0.001);
+        collision.release();
         if summary.deepest.is_some() {
             // two hulls (or a hull and the floor) still overlap when the iterations ran out: keep
             // iterating, over every pair, with 4× the iterations (a pair inside its clearance but

@@ -74,6 +74,8 @@ pub struct SelfCollisionModel {
     band_m: f64,
     /// When set (by `prepare`), the pair indices the queries look at.
     candidates: std::cell::RefCell<Option<Vec<usize>>>,
+    /// The bounding-sphere centres and the reach (m) the candidates were chosen at.
+    prepared_at: std::cell::RefCell<Option<(Vec<Point3<f64>>, f64)>>,
     /// The rows of the last `linearise`, for `violation_near`.
     linearisation: std::cell::RefCell<Linearisation>,
 }
@@ -212,7 +214,7 @@ impl SelfCollisionModel {
             }
         };
         let floor: Vec<usize> = (0..links.len()).filter(|&k| !in_foot(links[k].link)).collect();
-        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, candidates: Default::default(), linearisation: Default::default() };
+        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, candidates: Default::default(), prepared_at: Default::default(), linearisation: Default::default() };
         // clearances from the zero pose
         let zero = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
         for i in 0..if self_collision { me.links.len() } else { 0 } {
@@ -281,11 +283,24 @@ impl SelfCollisionModel {
             })
             .collect();
         *self.candidates.borrow_mut() = Some(near);
+        *self.prepared_at.borrow_mut() = Some((centres, reach_m));
+    }
+
+    /// Whether the prepared pairs still hold every pair that can be within its clearance +
+    /// `extra` at these poses: a pair left out had its bounding spheres ≥ clearance + band +
+    /// reach apart, so it qualifies only if its two centres have moved ≥ band + reach − extra
+    /// together since.
+    pub fn prepared_covers(&self, poses: &[Isometry3<f64>], extra: f64) -> bool {
+        let prepared = self.prepared_at.borrow();
+        let Some((then, reach_m)) = prepared.as_ref().filter(|_| self.candidates.borrow().is_some()) else { return true };
+        let moved = self.links.iter().zip(then).map(|(g, c)| (poses[g.link] * Point3::from(g.centre) - c).norm()).fold(0.0, f64::max);
+        2.0 * moved < self.band_m + reach_m - extra
     }
 
     /// Back to checking every pair.
     pub fn release(&self) {
         *self.candidates.borrow_mut() = None;
+        *self.prepared_at.borrow_mut() = None;
     }
 
     /// Number of checked link pairs.
