@@ -124,46 +124,46 @@ fn evaluate(model: &RobotModel, state: &IkState, tasks: &[IkTask], poses: &mut [
     evaluate_at(model, state, tasks, poses, err, jac)
 }
 
-/// [`evaluate`] with `poses` already the state's link poses.
+/// [`evaluate`] with `poses` already the state's link poses. `jac` is written on each task's
+/// root and chain columns only: its other entries must be (and stay) zero.
 fn evaluate_at(model: &RobotModel, state: &IkState, tasks: &[IkTask], poses: &[Isometry3<f64>], err: &mut DVector<f64>, mut jac: Option<&mut DMatrix<f64>>) -> (f64, f64) {
-    let cols = 6 + model.dof();
     let mut r = 0;
     let (mut pmax, mut rmax) = (0.0f64, 0.0f64);
-    let want_jacobian = jac.is_some();
-    let mut j6 = nalgebra::Matrix6xX::<f64>::zeros(if want_jacobian { cols } else { 0 });
     for t in tasks {
-        if want_jacobian {
-            model.point_jacobian_into(poses, &state.world_from_root, t.link, &t.point_in_link, &mut j6);
-        }
         let p = poses[t.link] * nalgebra::Point3::from(t.point_in_link);
         let ep = t.target_in_world - p.coords;
         if t.position_weight > 0.0 {
             pmax = pmax.max(ep.norm());
         }
-        // three weighted rows: error e, Jacobian rows j6[j6_row..j6_row+3]
-        let mut rows3 = |r: usize, w: f64, e: &Vector3<f64>, j6_row: usize| {
-            let w = w.sqrt();
-            for k in 0..3 {
-                err[r + k] = w * e[k];
-            }
-            if let Some(j) = jac.as_deref_mut() {
-                for k in 0..3 {
-                    for c in 0..cols {
-                        j[(r + k, c)] = w * j6[(j6_row + k, c)];
-                    }
-                }
-            }
-        };
-        rows3(r, t.position_weight, &ep, 0);
-        r += 3;
-        if let Some(target) = &t.target_rotation {
-            let er = rotation_error(target, &poses[t.link].rotation);
+        let wp = t.position_weight.sqrt();
+        for k in 0..3 {
+            err[r + k] = wp * ep[k];
+        }
+        // three weighted position rows, then (with a target rotation) three rotation rows
+        let rotation_rows = t.target_rotation.map(|target| {
+            let er = rotation_error(&target, &poses[t.link].rotation);
             if t.rotation_weight > 0.0 {
                 rmax = rmax.max(er.norm());
             }
-            rows3(r, t.rotation_weight, &er, 3);
-            r += 3;
+            let wr = t.rotation_weight.sqrt();
+            for k in 0..3 {
+                err[r + 3 + k] = wr * er[k];
+            }
+            wr
+        });
+        if let Some(j) = jac.as_deref_mut() {
+            model.for_each_jacobian_column(poses, &state.world_from_root, t.link, &t.point_in_link, |c, lin, ang| {
+                for k in 0..3 {
+                    j[(r + k, c)] = wp * lin[k];
+                }
+                if let Some(wr) = rotation_rows {
+                    for k in 0..3 {
+                        j[(r + 3 + k, c)] = wr * ang[k];
+                    }
+                }
+            });
         }
+        r += if rotation_rows.is_some() { 6 } else { 3 };
     }
     (pmax, rmax)
 }

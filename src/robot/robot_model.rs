@@ -222,14 +222,29 @@ impl RobotModel {
         jac: &mut Matrix6xX<f64>,
     ) {
         jac.fill(0.0);
+        self.for_each_jacobian_column(world_from_link, world_from_root, link, point_in_link, |c, lin, ang| {
+            jac.fixed_view_mut::<3, 1>(0, c).copy_from(&lin);
+            jac.fixed_view_mut::<3, 1>(3, c).copy_from(&ang);
+        });
+    }
+
+    /// The non-zero columns of [`point_jacobian`](Self::point_jacobian): `f(column, linear,
+    /// angular)` for the six root columns and each joint on the link's chain (every other column
+    /// is zero), so a solver can fill only those.
+    pub fn for_each_jacobian_column(
+        &self,
+        world_from_link: &[Isometry3<f64>],
+        world_from_root: &Isometry3<f64>,
+        link: LinkId,
+        point_in_link: &Vector3<f64>,
+        mut f: impl FnMut(usize, Vector3<f64>, Vector3<f64>),
+    ) {
         let point_in_world = world_from_link[link] * nalgebra::Point3::from(*point_in_link);
         let r = point_in_world.coords - world_from_root.translation.vector;
         for k in 0..3 {
-            jac[(k, k)] = 1.0;
             let e = Vector3::ith(k, 1.0);
-            let lin = e.cross(&r);
-            jac.fixed_view_mut::<3, 1>(0, 3 + k).copy_from(&lin);
-            jac[(3 + k, 3 + k)] = 1.0;
+            f(k, e, Vector3::zeros());
+            f(3 + k, e.cross(&r), e);
         }
         let mut current = Some(link);
         while let Some(id) = current {
@@ -239,13 +254,10 @@ impl RobotModel {
                 Motion::Fixed => {}
                 Motion::Revolute { index, axis } => {
                     let a = frame.rotation * axis.into_inner();
-                    let lin = a.cross(&(point_in_world.coords - frame.translation.vector));
-                    jac.fixed_view_mut::<3, 1>(0, 6 + index).copy_from(&lin);
-                    jac.fixed_view_mut::<3, 1>(3, 6 + index).copy_from(&a);
+                    f(6 + index, a.cross(&(point_in_world.coords - frame.translation.vector)), a);
                 }
                 Motion::Prismatic { index, axis } => {
-                    let a = frame.rotation * axis.into_inner();
-                    jac.fixed_view_mut::<3, 1>(0, 6 + index).copy_from(&a);
+                    f(6 + index, frame.rotation * axis.into_inner(), Vector3::zeros());
                 }
             }
             current = l.parent;
