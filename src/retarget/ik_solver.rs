@@ -201,8 +201,10 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
 /// columns (a held root, joints at a limit) are zeroed in the rows.
 fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool]) -> DVector<f64> {
     let m = rows.len();
-    // a row with nothing movable cannot enter P (its S entry would be 0)
-    let movable = |i: usize| rows[i].a.iter().zip(frozen).filter(|(_, f)| !**f).map(|(x, _)| x * x).sum::<f64>() > 1e-12;
+    // a row with nothing movable cannot enter P (its S entry would be 0); judged once per row,
+    // the first time it is the most violated
+    let mut movable: Vec<Option<bool>> = vec![None; m];
+    let mut is_movable = |i: usize| *movable[i].get_or_insert_with(|| rows[i].a.iter().zip(frozen).filter(|(_, f)| !**f).map(|(x, _)| x * x).sum::<f64>() > 1e-12);
     // aᵢ·Δ₀ for every row, and for each row j that has entered P the column aᵢ·H⁻¹aⱼ over all
     // rows i: then aᵢ·Δ = aᵢ·Δ₀ + Σⱼ λⱼ aᵢ·H⁻¹aⱼ and S_PP are read off, with no dot products
     // over the step's columns inside the iterations
@@ -221,7 +223,7 @@ fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[Step
             .filter(|&i| !in_p[i])
             .map(|i| (i, b[i] - a_delta[i]))
             .filter(|(_, w)| *w > TOL)
-            .filter(|(i, _)| movable(*i))
+            .filter(|(i, _)| is_movable(*i))
             .max_by(|x, y| x.1.total_cmp(&y.1));
         let Some((entering, _)) = worst else { break };
         positive.push(entering);
