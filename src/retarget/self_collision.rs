@@ -275,11 +275,13 @@ impl SelfCollisionModel {
     /// Restricts the following queries to the pairs whose bounding spheres are within `reach_m`
     /// of each other (plus their clearance) at these poses: one solve moves no link farther.
     pub fn prepare(&self, poses: &[Isometry3<f64>], reach_m: f64) {
-        let centres = self.world(poses).centres;
+        let centres: Vec<Point3<f64>> = self.links.iter().map(|g| poses[g.link] * Point3::from(g.centre)).collect();
+        // |c_a − c_b| − r_a − r_b < clearance + band + reach, compared squared (no square root)
         let near: Vec<usize> = (0..self.pairs.len())
             .filter(|&k| {
                 let p = &self.pairs[k];
-                (centres[p.a] - centres[p.b]).norm() - self.links[p.a].radius_m - self.links[p.b].radius_m < p.clearance_m + self.band_m + reach_m
+                let limit = self.links[p.a].radius_m + self.links[p.b].radius_m + p.clearance_m + self.band_m + reach_m;
+                (centres[p.a] - centres[p.b]).norm_squared() < limit * limit
             })
             .collect();
         *self.candidates.borrow_mut() = Some(near);
