@@ -231,12 +231,46 @@ const GJK_TOLERANCE_M: f64 = 1e-6;
 /// v, the simplex point nearest the origin (|v| ≥ distance), and the support s of A − B along
 /// d = −v/|v| (−d·s ≤ distance); it stops when the two bounds meet within `GJK_TOLERANCE_M`, when
 /// the lower bound passes `max_dist` (apart), or when the simplex holds the origin (overlap:
-/// parry's EPA gives the depth).
-fn gjk(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, dir0: Option<Vector>) -> Gjk {
-    let dir0 = dir0.or_else(|| pos12.translation.try_normalize()).unwrap_or(Vector::X);
+/// parry's EPA gives the depth). The normal it returns is the direction of the best lower bound,
+/// which certifies the gap (the last direction need not: its own bound can be lower).
+/// With `warm` (the simplex the pair's last query ended on, as points of A in a's frame and of
+/// B in b's), GJK starts from those points placed at this pose: after a small motion they are
+/// next to the answer, and a step or two confirms it. `warm` is set to the simplex it ends on.
+fn gjk(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, dir0: Option<Vector>, warm: &Cell<WarmSimplex>) -> Gjk {
     let mut simplex = VoronoiSimplex::new();
-    simplex.reset(CsoPoint::from_shapes(pos12, a, b, dir0));
+    let (points, count) = warm.get();
+    if count > 0 {
+        simplex.reset(CsoPoint::new(points[0].0, pos12 * points[0].1));
+        for &(p1, p2) in &points[1..count as usize] {
+            simplex.add_point(CsoPoint::new(p1, pos12 * p2));
+        }
+    } else {
+        let dir0 = dir0.or_else(|| pos12.translation.try_normalize()).unwrap_or(Vector::X);
+        simplex.reset(CsoPoint::from_shapes(pos12, a, b, dir0));
+    }
+    let result = gjk_from(pos12, a, b, max_dist, &mut simplex, count > 0);
+    let mut keep = ([(Vector::ZERO, Vector::ZERO); 3], 0u8);
+    if matches!(result, Gjk::Closest { .. }) && simplex.dimension() < 3 {
+        for i in 0..=simplex.dimension() {
+            let p = simplex.point(i);
+            keep.0[i] = (p.orig1, pos12.inverse_transform_point(p.orig2));
+        }
+        keep.1 = simplex.dimension() as u8 + 1;
+    }
+    warm.set(keep);
+    result
+}
+
+/// A simplex kept between queries: up to three (point of A in a's frame, point of B in b's).
+type WarmSimplex = ([(Vector, Vector); 3], u8);
+
+/// The GJK loop of [`gjk`] from a simplex.
+/// `warm`: the simplex holds kept points, so a support point it refuses (collinear or coplanar
+/// with it: parry's test) may only mean the kept points are not this pose's; GJK then starts
+/// afresh from that support point, once.
+fn gjk_from(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, simplex: &mut VoronoiSimplex, mut warm: bool) -> Gjk {
     let mut lower = f64::NEG_INFINITY;
+    let mut best_dir = Vector::X;
     let closest = |simplex: &VoronoiSimplex, normal: Vector| {
         let (mut p1, mut p2) = (Vector::ZERO, Vector::ZERO);
         for i in 0..=simplex.dimension() {
@@ -254,17 +288,28 @@ fn gjk(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, dir0
         }
         let dir = -v / upper;
         let s = CsoPoint::from_shapes(pos12, a, b, dir);
-        lower = lower.max(-dir.dot(s.point));
+        // the best lower bound so far and the direction that shows it: the separation of the
+        // shapes along that direction, so it is the normal that certifies the gap
+        if -dir.dot(s.point) > lower {
+            (lower, best_dir) = (-dir.dot(s.point), dir);
+        }
         if lower > max_dist {
-            return Gjk::Apart { dir, lower_m: lower };
+            return Gjk::Apart { dir: best_dir, lower_m: lower };
         }
         // converged, no new support point, or out of steps (64: the bounds are then within
         // rounding of each other on any hull here)
-        if upper - lower <= GJK_TOLERANCE_M || step == 64 || !simplex.add_point(s) {
-            return closest(&simplex, dir);
+        if upper - lower <= GJK_TOLERANCE_M || step == 64 {
+            return closest(simplex, best_dir);
+        }
+        if !simplex.add_point(s) {
+            if !warm {
+                return closest(simplex, best_dir);
+            }
+            warm = false;
+            simplex.reset(s);
         }
     }
-    match EPA::new().closest_points(pos12, a, b, &simplex) {
+    match EPA::new().closest_points(pos12, a, b, simplex) {
         Some((p1, p2, normal)) => Gjk::Closest { p1, p2, normal },
         None => Gjk::Failed,
     }
@@ -276,6 +321,10 @@ fn gjk(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, dir0
 pub struct WarmStart {
     dir: Cell<Option<Vector>>,
     vertex: [Cell<u32>; 2],
+    /// The last simplex, and the two parts (addresses) it belongs to: a link pair's query runs
+    /// over every pair of their parts, and only the same two parts can reuse it.
+    simplex: Cell<WarmSimplex>,
+    parts: Cell<(usize, usize)>,
 }
 
 /// The convex shapes a link is made of.
@@ -397,7 +446,11 @@ impl HullPart {
         let wb = world_from_other * other.link_from_part;
         let pos12 = pose(&(wa.inverse() * wb));
         let guess = &warm.dir;
-        let result = self.shape.with_support(&warm.vertex[0], |sa| other.shape.with_support(&warm.vertex[1], |sb| gjk(&pos12, sa, sb, within, guess.get())));
+        let parts = (self as *const HullPart as usize, other as *const HullPart as usize);
+        if warm.parts.replace(parts) != parts {
+            warm.simplex.set(([(Vector::ZERO, Vector::ZERO); 3], 0));
+        }
+        let result = self.shape.with_support(&warm.vertex[0], |sa| other.shape.with_support(&warm.vertex[1], |sb| gjk(&pos12, sa, sb, within, guess.get(), &warm.simplex)));
         let v = |x: Vector| Vector3::new(x.x, x.y, x.z);
         match result {
             Gjk::Closest { p1, p2, normal } => {
@@ -499,14 +552,16 @@ mod tests {
     /// Hull distances near contact are right to 0.1 mm (5 % of the 2 mm clearance): the
     /// returned normal separates the two vertex sets (an exhaustive scan) by at least the returned
     /// gap − 0.1 mm, which by weak duality bounds the true distance from below; the witness
-    /// points are the gap apart; and GJK's start direction (the warm start) does not move the
-    /// answer by more than that. parry's f32 GJK missed by up to 4 cm on these hulls.
+    /// points are the gap apart; and the warm start (GJK's start direction, the hulls' start
+    /// vertices, the simplex of a query nearby) does not move the answer by more than that. parry's f32 GJK missed by up to 4 cm on these hulls.
     #[test]
     fn hull_distances_are_certified_by_a_separating_direction() {
         const TOL_M: f64 = 1e-4;
         let hulls = g1_hulls();
         let part = |h: &ClimbingHull| HullPart { link_from_part: Isometry3::identity(), shape: PartShape::Hull(h.clone()), round: None };
         let mut seed = 11;
+        // (queries that started from a kept simplex, queries that tried)
+        let mut simplex_starts = (0usize, 0usize);
         for case in 0..600 {
             let (ha, hb) = (&hulls[case % hulls.len()], &hulls[(case * 7 + 3) % hulls.len()]);
             let (a, b) = (part(ha), part(hb));
@@ -532,12 +587,23 @@ mod tests {
             assert!(cold.gap_m > 0.0);
             for k in 0..6 {
                 let start = Vector::new(uniform(&mut seed), uniform(&mut seed), uniform(&mut seed)).normalize();
-                let c = if k == 0 { cold } else { a.contact(&ta, &b, &tb, 0.05, &WarmStart { dir: Cell::new(Some(start)), vertex: [Cell::new(case as u32 % 7), Cell::new(k as u32)] }).expect("same pose") };
+                // warm: a random direction and start vertices, and (k ≥ 3) the simplex a query at
+                // a pose up to 3 mm and 0.02 rad away ended on
+                let warm = WarmStart { dir: Cell::new(Some(start)), vertex: [Cell::new(case as u32 % 7), Cell::new(k as u32)], ..Default::default() };
+                if k >= 3 {
+                    let nudge = Isometry3::from_parts(Translation3::new(0.003 * uniform(&mut seed), 0.003 * uniform(&mut seed), 0.003 * uniform(&mut seed)), UnitQuaternion::from_scaled_axis(Vector3::new(uniform(&mut seed), uniform(&mut seed), uniform(&mut seed)) * 0.012));
+                    let _ = a.contact(&ta, &b, &(nudge * tb), 0.05, &warm);
+                    simplex_starts.1 += 1;
+                    simplex_starts.0 += (warm.simplex.get().1 > 0) as usize;
+                }
+                let c = if k == 0 { cold } else { a.contact(&ta, &b, &tb, 0.05, &warm).expect("same pose") };
                 assert!(c.gap_m - separation(&c.normal_ab) < TOL_M, "case {case}: gap {} but the normal separates by {}", c.gap_m, separation(&c.normal_ab));
                 assert!(((c.point_b - c.point_a).norm() - c.gap_m).abs() < TOL_M);
-                assert!((c.gap_m - cold.gap_m).abs() < TOL_M, "case {case}: start direction moved the gap: {} vs {}", c.gap_m, cold.gap_m);
+                assert!((c.gap_m - cold.gap_m).abs() < TOL_M, "case {case}: the warm start moved the gap: {} vs {}", c.gap_m, cold.gap_m);
             }
         }
+        // most nudged queries stay apart and leave their simplex, so the warm path is tested
+        assert!(simplex_starts.0 * 10 > simplex_starts.1 * 8, "{simplex_starts:?}");
     }
 
     /// A hull read back from the cache is the hull built from the vertices; a truncated or
