@@ -459,18 +459,25 @@ const PATCH_TILT: f64 = 0.5;
 
 /// A link's spatial Jacobian at its origin, whose rows give any of its points' rows cheaply:
 /// n·v(p) = n·v(o) + ((p − o) × n)·ω.
+/// Only its non-zero columns are kept (the root's six and the link's chain, ≤ 16 of 35).
 struct LinkJacobian {
     origin: Vector3<f64>,
-    jac: nalgebra::Matrix6xX<f64>,
+    /// (column, linear velocity of the origin, angular velocity) per non-zero column.
+    columns: Vec<(usize, Vector3<f64>, Vector3<f64>)>,
 }
 
 impl LinkJacobian {
+    fn new(model: &RobotModel, poses: &[Isometry3<f64>], world_from_root: &Isometry3<f64>, link: LinkId) -> Self {
+        let mut columns = Vec::with_capacity(16);
+        model.for_each_jacobian_column(poses, world_from_root, link, &Vector3::zeros(), |c, lin, ang| columns.push((c, lin, ang)));
+        Self { origin: poses[link].translation.vector, columns }
+    }
+
     /// The row nᵀ J(p) (the velocity of world point p along n).
     fn row_into(&self, p: &Vector3<f64>, n: &Vector3<f64>, sign: f64, out: &mut DVector<f64>) {
         let m = (p - self.origin).cross(n);
-        for c in 0..out.len() {
-            let col = self.jac.column(c);
-            out[c] += sign * (n.x * col[0] + n.y * col[1] + n.z * col[2] + m.x * col[3] + m.y * col[4] + m.z * col[5]);
+        for (c, lin, ang) in &self.columns {
+            out[*c] += sign * (n.dot(lin) + m.dot(ang));
         }
     }
 }
@@ -527,7 +534,7 @@ impl StepConstraints for SelfCollisionModel {
         for n in &found {
             for k in [n.a, n.b] {
                 let link = self.links[k].link;
-                jacobians[k].get_or_insert_with(|| LinkJacobian { origin: poses[link].translation.vector, jac: model.point_jacobian(poses, &state.world_from_root, link, &Vector3::zeros()) });
+                jacobians[k].get_or_insert_with(|| LinkJacobian::new(model, poses, &state.world_from_root, link));
             }
         }
         let mut corners = Vec::new();
