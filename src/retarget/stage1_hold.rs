@@ -69,8 +69,8 @@ impl StepConstraints for Stage1Hold<'_> {
             }
             let dist = d.norm();
             let n = d / dist;
-            let jac = model.point_jacobian(poses, &state.world_from_root, p.link, &p.point_in_link);
-            let a = DVector::from_iterator(cols, (0..cols).map(|c| -(n.x * jac[(0, c)] + n.y * jac[(1, c)] + n.z * jac[(2, c)])));
+            let mut a = DVector::<f64>::zeros(cols);
+            model.for_each_jacobian_column(poses, &state.world_from_root, p.link, &p.point_in_link, |c, lin, _| a[c] = -(n.x * lin.x + n.y * lin.y + n.z * lin.z));
             out.push(StepConstraint { a, b: dist - p.radius_m });
         }
     }
