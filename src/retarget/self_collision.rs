@@ -338,7 +338,9 @@ impl SelfCollisionModel {
     fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &WorldProxies, within: f64) -> Option<PartContact> {
         let (i, j) = (pair.a, pair.b);
         let (ga, gb) = (&self.links[i], &self.links[j]);
-        if (w.centres[i] - w.centres[j]).norm() - ga.radius_m - gb.radius_m >= within {
+        // |c_a − c_b| − r_a − r_b ≥ within, compared squared (no square root)
+        let reach = ga.radius_m + gb.radius_m + within;
+        if reach <= 0.0 || (w.centres[i] - w.centres[j]).norm_squared() >= reach * reach {
             return None;
         }
         let a_from_b = poses[ga.link].inverse() * poses[gb.link];
@@ -540,8 +542,10 @@ impl StepConstraints for SelfCollisionModel {
         let mut corners = Vec::new();
         let mut lin = self.linearisation.borrow_mut();
         lin.records.clear();
-        lin.pair_record = vec![None; self.pairs.len()];
-        lin.floor_record = vec![None; self.links.len()];
+        lin.pair_record.clear();
+        lin.pair_record.resize(self.pairs.len(), None);
+        lin.floor_record.clear();
+        lin.floor_record.resize(self.links.len(), None);
         for n in &found {
             let start = out.len();
             self.rows_of(n, &jacobians, poses, cols, &mut corners, out);
