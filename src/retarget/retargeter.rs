@@ -1,6 +1,8 @@
 //! The retargeting stage: `run(human, robot, &RetargetSection) -> RetargetOutput`.
 //!
-//! Per frame, warm-started from the previous frame, two IK stages on mimic's own kinematics:
+//! Per frame, warm-started from the previous frame (stage 1 from its own last two answers at
+//! constant velocity, the root at its last offset from its target; stage 2 from stage 1's answer
+//! plus the offset stage 2 added last frame), two IK stages on mimic's own kinematics:
 //! (1) root and end effectors: pelvis pose, feet (sole centre and orientation; flat and planted
 //! while the human foot is in contact), hands, and on the G1 the torso orientation, solved to
 //! convergence, under the self-collision and floor constraints in frames where its answer

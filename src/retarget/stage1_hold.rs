@@ -1,6 +1,7 @@
 //! Stage 2's hold on stage 1: no stage-1 position task's error grows by more than the tolerance
-//! τ, i.e. its point stays in the sphere about its target of radius r = e₁ + τ (e₁ the error
-//! stage 1 left), a constraint r − |d(x)| ≥ 0 with d = p(x) − target, kept beside the
+//! τ, i.e. its point stays in the sphere about its target of radius r = e₁ + τ − ε (e₁ the error
+//! stage 1 left, ε the solver's violation tolerance, so a constraint met to ε still keeps τ), a
+//! constraint r − |d(x)| ≥ 0 with d = p(x) − target, kept beside the
 //! self-collision ones. Linearised (n = d/|d|, J the point's Jacobian) it is the row
 //! −nᵀJ·Δ ≥ |d| − r, added for points more than r/2 from the centre (nearer, the direction is
 //! noise); the line search judges the exact distance, and a point that has gone past r/2
