@@ -17,7 +17,9 @@
 //! l1 penalty, blind to the total violation that counts as satisfied).
 //! The rows are linearised once and kept while the task iterations converge; the exact
 //! violation is then measured and the rows re-linearised where it is still off
-//! (`solve_constrained`).
+//! (`solve_constrained`). A step whose predicted gain 2gᵀΔ − ΔᵀHΔ (the model's decrease of
+//! the cost) is below `min_relative_gain` of the cost, with the constraints kept, is not taken:
+//! the solve has converged.
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Isometry3, UnitQuaternion, Vector3};
 

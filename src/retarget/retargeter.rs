@@ -536,7 +536,6 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         state = Some(st);
     }
     let loop_s = t_loop.elapsed().as_secs_f64();
-
     // one pass over the joint speeds: URDF velocity limits and the cap
     let mut over_cap_frames = Vec::new();
     let mut over_cap_not_demanded = Vec::new();
