@@ -349,6 +349,8 @@ impl IkSolver {
         // (tens of µm), and charging those rejected nearly every full step near a contact
         let penalty = |v: f64| self.constraint_penalty * (v - self.violation_tolerance_m).max(0.0);
         let posture_cost = |s: &IkState| -> f64 { self.posture_weight * s.q.iter().zip(posture).map(|(q, p)| (q - p) * (q - p)).sum::<f64>() };
+        // the merit of a state from its weighted task errors and its constraint violation
+        let merit = |e: &DVector<f64>, s: &IkState, v: f64| e.norm_squared() + posture_cost(s) + penalty(v);
         let (mut pmax, mut rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
         // the linearised rows about x_ref, and their violation at a state
         let mut linear: Vec<StepConstraint> = Vec::new();
@@ -365,7 +367,7 @@ impl IkSolver {
             linear.iter().map(|r| (r.b - r.a.dot(d)).max(0.0)).sum()
         };
         let mut violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
-        let mut cost = err.norm_squared() + posture_cost(state) + penalty(violated);
+        let mut cost = merit(&err, state, violated);
         let mut exact_violation = None;
         let mut iterations = 0;
         let mut cons_b: Vec<f64> = Vec::new();
@@ -401,7 +403,7 @@ impl IkSolver {
                         linear.clear();
                         c.linearise(model, state, &poses, &mut linear);
                         violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
-                        cost = err.norm_squared() + posture_cost(state) + penalty(violated);
+                        cost = merit(&err, state, violated);
                     }
                 }
                 // the rows at this iterate: a·Δ ≥ b − a·(x − x_ref)
@@ -493,7 +495,7 @@ impl IkSolver {
                             }
                             None => 0.0,
                         };
-                        let c = trial_err.norm_squared() + posture_cost(&trial) + penalty(v);
+                        let c = merit(&trial_err, &trial, v);
                         if c < cost {
                             accepted = Some((trial, c, v));
                             break;
@@ -533,13 +535,13 @@ impl IkSolver {
             linear.clear();
             c.linearise(model, state, &poses, &mut linear);
             violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
-            cost = err.norm_squared() + posture_cost(state) + penalty(violated);
+            cost = merit(&err, state, violated);
         }
         let violated = match (constraints, exact_violation) {
             (Some(c), None) => c.violation(&poses),
             (_, v) => v.unwrap_or(0.0),
         };
-        cost = err.norm_squared() + posture_cost(state) + penalty(violated);
+        cost = merit(&err, state, violated);
         IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax, violation_m: violated, cost }
     }
 }

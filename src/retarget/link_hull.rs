@@ -553,7 +553,8 @@ mod tests {
     /// returned normal separates the two vertex sets (an exhaustive scan) by at least the returned
     /// gap − 0.1 mm, which by weak duality bounds the true distance from below; the witness
     /// points are the gap apart; and the warm start (GJK's start direction, the hulls' start
-    /// vertices, the simplex of a query nearby) does not move the answer by more than that. parry's f32 GJK missed by up to 4 cm on these hulls.
+    /// vertices, the simplex of a query nearby) does not move the answer by more than that.
+    /// parry's f32 GJK missed by up to 4 cm on these hulls.
     #[test]
     fn hull_distances_are_certified_by_a_separating_direction() {
         const TOL_M: f64 = 1e-4;

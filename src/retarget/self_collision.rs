@@ -72,10 +72,8 @@ pub struct SelfCollisionModel {
     /// Pairs closer than clearance + band are linearised into constraints (m): the step then
     /// cannot jump through a pair that is still apart.
     band_m: f64,
-    /// When set (by `prepare`), the pair indices the queries look at.
-    candidates: std::cell::RefCell<Option<Vec<usize>>>,
-    /// The bounding-sphere centres and the reach (m) the candidates were chosen at.
-    prepared_at: std::cell::RefCell<Option<(Vec<Point3<f64>>, f64)>>,
+    /// When set (by `prepare`), the pairs the queries look at.
+    prepared: std::cell::RefCell<Option<Prepared>>,
     /// The rows of the last `linearise`, for `violation_near`.
     linearisation: std::cell::RefCell<Linearisation>,
 }
@@ -111,6 +109,19 @@ struct Linearisation {
     records: Vec<Record>,
     pair_record: Vec<Option<usize>>,
     floor_record: Vec<Option<usize>>,
+}
+
+/// The pairs `prepare` chose, with the bounding-sphere centres and the reach (m) it chose them at.
+struct Prepared {
+    pairs: Vec<usize>,
+    centres: Vec<Point3<f64>>,
+    reach_m: f64,
+}
+
+/// Whether two bounding spheres (centres, radii summed with a margin: `reach`) are nearer than
+/// that reach: |c_a − c_b| < reach, compared squared (no square root).
+fn spheres_within(a: &Point3<f64>, b: &Point3<f64>, reach: f64) -> bool {
+    reach > 0.0 && (a - b).norm_squared() < reach * reach
 }
 
 /// World positions at one pose: each link's bounding-sphere centre and each capsule's segment.
@@ -214,7 +225,7 @@ impl SelfCollisionModel {
             }
         };
         let floor: Vec<usize> = (0..links.len()).filter(|&k| !in_foot(links[k].link)).collect();
-        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, candidates: Default::default(), prepared_at: Default::default(), linearisation: Default::default() };
+        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, prepared: Default::default(), linearisation: Default::default() };
         // clearances from the zero pose
         let zero = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
         for i in 0..if self_collision { me.links.len() } else { 0 } {
@@ -267,25 +278,27 @@ impl SelfCollisionModel {
         Ok(me)
     }
 
+    /// World positions of the links' bounding-sphere centres.
+    fn centres(&self, poses: &[Isometry3<f64>]) -> Vec<Point3<f64>> {
+        self.links.iter().map(|g| poses[g.link] * Point3::from(g.centre)).collect()
+    }
+
     /// World positions of the links' bounding-sphere centres and the capsules' segments.
     fn world(&self, poses: &[Isometry3<f64>]) -> WorldProxies {
-        WorldProxies { centres: self.links.iter().map(|g| poses[g.link] * Point3::from(g.centre)).collect(), ends: self.capsules.iter().map(|c| c.world(poses)).collect() }
+        WorldProxies { centres: self.centres(poses), ends: self.capsules.iter().map(|c| c.world(poses)).collect() }
     }
 
     /// Restricts the following queries to the pairs whose bounding spheres are within `reach_m`
     /// of each other (plus their clearance) at these poses: one solve moves no link farther.
     pub fn prepare(&self, poses: &[Isometry3<f64>], reach_m: f64) {
-        let centres: Vec<Point3<f64>> = self.links.iter().map(|g| poses[g.link] * Point3::from(g.centre)).collect();
-        // |c_a − c_b| − r_a − r_b < clearance + band + reach, compared squared (no square root)
-        let near: Vec<usize> = (0..self.pairs.len())
+        let centres = self.centres(poses);
+        let pairs: Vec<usize> = (0..self.pairs.len())
             .filter(|&k| {
                 let p = &self.pairs[k];
-                let limit = self.links[p.a].radius_m + self.links[p.b].radius_m + p.clearance_m + self.band_m + reach_m;
-                (centres[p.a] - centres[p.b]).norm_squared() < limit * limit
+                spheres_within(&centres[p.a], &centres[p.b], self.links[p.a].radius_m + self.links[p.b].radius_m + p.clearance_m + self.band_m + reach_m)
             })
             .collect();
-        *self.candidates.borrow_mut() = Some(near);
-        *self.prepared_at.borrow_mut() = Some((centres, reach_m));
+        *self.prepared.borrow_mut() = Some(Prepared { pairs, centres, reach_m });
     }
 
     /// Whether the prepared pairs still hold every pair that can be within its clearance +
@@ -293,16 +306,15 @@ impl SelfCollisionModel {
     /// reach apart, so it qualifies only if its two centres have moved ≥ band + reach − extra
     /// together since.
     pub fn prepared_covers(&self, poses: &[Isometry3<f64>], extra: f64) -> bool {
-        let prepared = self.prepared_at.borrow();
-        let Some((then, reach_m)) = prepared.as_ref().filter(|_| self.candidates.borrow().is_some()) else { return true };
-        let moved = self.links.iter().zip(then).map(|(g, c)| (poses[g.link] * Point3::from(g.centre) - c).norm()).fold(0.0, f64::max);
-        2.0 * moved < self.band_m + reach_m - extra
+        let prepared = self.prepared.borrow();
+        let Some(p) = prepared.as_ref() else { return true };
+        let moved = self.centres(poses).iter().zip(&p.centres).map(|(now, then)| (now - then).norm()).fold(0.0, f64::max);
+        2.0 * moved < self.band_m + p.reach_m - extra
     }
 
     /// Back to checking every pair.
     pub fn release(&self) {
-        *self.candidates.borrow_mut() = None;
-        *self.prepared_at.borrow_mut() = None;
+        *self.prepared.borrow_mut() = None;
     }
 
     /// Number of checked link pairs.
@@ -338,9 +350,7 @@ impl SelfCollisionModel {
     fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &WorldProxies, within: f64) -> Option<PartContact> {
         let (i, j) = (pair.a, pair.b);
         let (ga, gb) = (&self.links[i], &self.links[j]);
-        // |c_a − c_b| − r_a − r_b ≥ within, compared squared (no square root)
-        let reach = ga.radius_m + gb.radius_m + within;
-        if reach <= 0.0 || (w.centres[i] - w.centres[j]).norm_squared() >= reach * reach {
+        if !spheres_within(&w.centres[i], &w.centres[j], ga.radius_m + gb.radius_m + within) {
             return None;
         }
         let a_from_b = poses[ga.link].inverse() * poses[gb.link];
@@ -388,8 +398,8 @@ impl SelfCollisionModel {
                 f(Near { pair: Some(k), a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
             }
         };
-        match self.candidates.borrow().as_deref() {
-            Some(chosen) => chosen.iter().for_each(|&k| visit(k)),
+        match self.prepared.borrow().as_ref() {
+            Some(p) => p.pairs.iter().for_each(|&k| visit(k)),
             None => (0..self.pairs.len()).for_each(visit),
         }
         for &l in &self.floor {

@@ -17,7 +17,7 @@ use super::ik_solver::{IkState, StepConstraint, StepConstraints};
 use crate::robot::{LinkId, RobotModel};
 
 /// One held point: a point on a link kept within `radius_m` of a world point (its task's
-/// target, r = stage-1 error + τ).
+/// target, r = stage-1 error + τ − ε: module doc).
 #[derive(Debug, Clone)]
 pub struct HeldPoint {
     pub link: LinkId,
