@@ -95,7 +95,10 @@ pub struct RetargetSection {
     /// pelvis pair bind in stance and cost the feet their targets).
     pub collision_margin_m: f64,
     /// Pairs closer than margin + band enter each IK step as linearised constraints (m; default
-    /// 0.02: more than the largest point motion one step makes near a contact).
+    /// 0.01: 5–10× a line-search trial's median relative motion of a linearised pair, 1–2 mm on
+    /// the shared clips; a pair farther out that a step would push inside its clearance is
+    /// caught by the line search's exact queries and linearised there. 0.02 kept the same
+    /// iterations and every quality line but cost 13 % more loop instructions on the slash).
     pub collision_band_m: f64,
     /// Link pairs moved relative to each other by ≤ 3 joints whose deepest hull overlap over
     /// those joints' whole range is shallower than this are not constrained (m; default 0.005:
@@ -143,7 +146,7 @@ impl Default for RetargetSection {
             iterations: 10,
             swing_clearance_m: 0.01,
             collision_margin_m: 0.002,
-            collision_band_m: 0.02,
+            collision_band_m: 0.01,
             tolerated_overlap_m: 0.005,
             avoid_self_collision: true,
             min_relative_gain: 1e-5,

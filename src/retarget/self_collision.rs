@@ -79,7 +79,7 @@ pub struct SelfCollisionModel {
 }
 
 /// Relative motion below which a linearised pair is judged by its rows instead of a hull query
-/// (m): a quarter of the default 2 cm band; the rows' error is second order in it.
+/// (m): half the default 1 cm band; the rows' error is second order in it.
 const LINEAR_TRUST_M: f64 = 0.005;
 
 /// How far any point within `reach_m` of a body's origin has moved between two of its poses
