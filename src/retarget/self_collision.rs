@@ -43,6 +43,8 @@ struct LinkGeom {
 struct LinkPair {
     a: usize,
     b: usize,
+    /// The two bounding spheres' radii summed (m; the broad phases' first term).
+    radii_m: f64,
     /// Clearance kept between the two links (m).
     clearance_m: f64,
     /// What the pair's last hull query found (a warm start for the next).
@@ -272,7 +274,8 @@ impl SelfCollisionModel {
                 let (ni, nj) = (&me.links[i].name, &me.links[j].name);
                 let opposite = (ni.starts_with("left_") && nj.starts_with("right_")) || (ni.starts_with("right_") && nj.starts_with("left_"));
                 let (a, b) = if opposite && bare(nj) < bare(ni) { (j, i) } else { (i, j) };
-                me.pairs.push(LinkPair { a, b, clearance_m, warm: WarmStart::default(), last: Cell::new(None) });
+                let radii_m = me.links[a].radius_m + me.links[b].radius_m;
+                me.pairs.push(LinkPair { a, b, radii_m, clearance_m, warm: WarmStart::default(), last: Cell::new(None) });
             }
         }
         Ok(me)
@@ -292,11 +295,12 @@ impl SelfCollisionModel {
     /// of each other (plus their clearance) at these poses: one solve moves no link farther.
     pub fn prepare(&self, poses: &[Isometry3<f64>], reach_m: f64) {
         let centres = self.centres(poses);
-        let pairs: Vec<usize> = (0..self.pairs.len())
-            .filter(|&k| {
-                let p = &self.pairs[k];
-                spheres_within(&centres[p.a], &centres[p.b], self.links[p.a].radius_m + self.links[p.b].radius_m + p.clearance_m + self.band_m + reach_m)
-            })
+        let pairs: Vec<usize> = self
+            .pairs
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| spheres_within(&centres[p.a], &centres[p.b], p.radii_m + p.clearance_m + self.band_m + reach_m))
+            .map(|(k, _)| k)
             .collect();
         *self.prepared.borrow_mut() = Some(Prepared { pairs, centres, reach_m });
     }
@@ -350,7 +354,7 @@ impl SelfCollisionModel {
     fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &WorldProxies, within: f64) -> Option<PartContact> {
         let (i, j) = (pair.a, pair.b);
         let (ga, gb) = (&self.links[i], &self.links[j]);
-        if !spheres_within(&w.centres[i], &w.centres[j], ga.radius_m + gb.radius_m + within) {
+        if !spheres_within(&w.centres[i], &w.centres[j], pair.radii_m + within) {
             return None;
         }
         let a_from_b = poses[ga.link].inverse() * poses[gb.link];
