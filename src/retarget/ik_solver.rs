@@ -1,7 +1,9 @@
 //! Whole-body IK on mimic's own kinematics: pose tasks on points of links, hard joint box limits.
 //!
 //! Each iteration solves the damped, weighted least-squares step
-//!   (JᵀWJ + λ²I + w_p·P) Δ = JᵀW e + w_p·P (q_posture − q),
+//!   (JᵀWJ + λ²I + w_p·P) Δ = JᵀW e + w_p·P (q_posture − q)
+//! (factored on the tree of the step columns, `tree_cholesky.rs`: a task's Jacobian is non-zero
+//! only on its link's ancestors),
 //! with J the stacked task Jacobians (rows: point linear velocity, link angular velocity, world),
 //! e the task errors (target − current position; rotation vector of R_target·Rᵀ), W the task
 //! weights and P selecting the joint columns (posture regularisation). Joints at a limit whose
@@ -21,8 +23,11 @@
 //! the cost) is below `min_relative_gain` of the cost, with the constraints kept, is not taken:
 //! the solve has converged.
 
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Isometry3, UnitQuaternion, Vector3};
+use std::cell::RefCell;
 
+use nalgebra::{DMatrix, DVector, Isometry3, UnitQuaternion, Vector3};
+
+use super::tree_cholesky::TreeCholesky;
 use crate::robot::{LinkId, RobotModel};
 
 /// One pose task: a point on a link should reach a world position (and the link a world rotation).
@@ -201,7 +206,7 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
 /// other (more rows than joints, or a patch's corners) cannot make it singular; H⁻¹aᵢ, and
 /// aⱼ·H⁻¹aᵢ for every row j, are only computed for rows that enter P. The `frozen` step
 /// columns (a held root, joints at a limit) are zeroed in the rows.
-fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool]) -> DVector<f64> {
+fn constrained_step(ch: &TreeCholesky, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool]) -> DVector<f64> {
     let m = rows.len();
     // a row with nothing movable cannot enter P (its S entry would be 0); judged once per row,
     // the first time it is the most violated
@@ -233,7 +238,8 @@ fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[Step
         if y[entering].is_none() {
             // H⁻¹aᵢ with the frozen columns masked: H is the identity there and uncoupled, so
             // solving with the whole row and zeroing those entries is the same
-            let mut yi = ch.solve(&rows[entering].a);
+            let mut yi = DVector::<f64>::zeros(delta0.len());
+            ch.solve_into(rows[entering].a.as_slice(), yi.as_mut_slice());
             for (c, f) in frozen.iter().enumerate() {
                 if *f {
                     yi[c] = 0.0;
@@ -299,6 +305,23 @@ fn constrained_step(ch: &Cholesky<f64, Dyn>, delta0: &DVector<f64>, rows: &[Step
         delta.axpy(lambda[i], y[i].as_ref().expect("rows in P have H⁻¹a"), 1.0);
     }
     delta
+}
+
+thread_local! {
+    /// The last solve's column tree and factor storage, reused while the robot is the same.
+    static STEP_TREE: RefCell<Option<TreeCholesky>> = const { RefCell::new(None) };
+}
+
+/// The step columns' tree: the root's six in a chain (linear, then angular), each joint below
+/// its parent joint (the root's last column when it has none).
+fn step_column_parents(model: &RobotModel) -> Vec<Option<usize>> {
+    (0..6 + model.dof())
+        .map(|c| match c {
+            0 => None,
+            1..6 => Some(c - 1),
+            _ => Some(model.parent_joint(c - 6).map_or(5, |p| 6 + p)),
+        })
+        .collect()
 }
 
 impl IkSolver {
@@ -374,8 +397,12 @@ impl IkSolver {
         // buffers reused by every iteration
         let mut jtj = DMatrix::<f64>::zeros(cols, cols);
         let mut jte = DVector::<f64>::zeros(cols);
-        let mut h = DMatrix::<f64>::zeros(cols, cols);
         let mut g = DVector::<f64>::zeros(cols);
+        // H has the branch-induced pattern of the step columns' tree (a task's Jacobian is
+        // non-zero on its link's ancestors only): factored on that tree, without fill-in
+        let parents = step_column_parents(model);
+        let mut factor = STEP_TREE.with(|t| t.borrow_mut().take()).filter(|f| f.is_tree_of(&parents)).unwrap_or_else(|| TreeCholesky::new(&parents).expect("a robot's joints form a tree"));
+        let diagonal_extra = |c: usize| self.damping * self.damping + if c >= 6 { self.posture_weight } else { 0.0 };
         // each task's rows and columns (the root's 6 and its link's chain, sorted: the upper
         // triangle of JᵀJ is then a < b)
         let mut task_rows = Vec::with_capacity(tasks.len());
@@ -412,8 +439,8 @@ impl IkSolver {
                     state_difference(state, &x_ref, &mut moved_from_ref);
                     cons_b.extend(linear.iter().map(|r| r.b - r.a.dot(&moved_from_ref)));
                 }
-                // JᵀJ (upper triangle, then mirrored) and Jᵀe over each task's columns only: the
-                // root and its own chain, ≤ 16 of the 35
+                // JᵀJ (upper triangle) and Jᵀe over each task's columns only: the root and its
+                // own chain, ≤ 16 of the 35
                 jtj.fill(0.0);
                 jte.fill(0.0);
                 for (t, (first_row, n_rows)) in task_rows.iter().enumerate() {
@@ -431,37 +458,34 @@ impl IkSolver {
                         }
                     }
                 }
-                for a in 0..cols {
-                    for b in 0..a {
-                        jtj[(a, b)] = jtj[(b, a)];
-                    }
-                }
                 // active set: freeze joints at a limit whose step would leave the box (per step
                 // column; a held root's six are frozen from the start)
                 let mut frozen: Vec<bool> = (0..cols).map(|c| c < 6 && self.fixed_root).collect();
                 let mut delta = DVector::<f64>::zeros(cols);
+                // H = JᵀJ + λ²I + w_p·P with the frozen columns' rows and columns the
+                // identity's; no step (predicted gain 0) when it cannot be factored
+                let mut factored = false;
                 for _pass in 0..4 {
-                    h.copy_from(&jtj);
                     g.copy_from(&jte);
-                    for c in 0..cols {
-                        h[(c, c)] += self.damping * self.damping;
-                    }
                     for k in 0..n {
-                        h[(6 + k, 6 + k)] += self.posture_weight;
                         g[6 + k] += self.posture_weight * (posture[k] - state.q[k]);
                     }
                     for c in (0..cols).filter(|&c| frozen[c]) {
-                        for r in 0..cols {
-                            h[(c, r)] = 0.0;
-                            h[(r, c)] = 0.0;
-                        }
-                        h[(c, c)] = 1.0;
                         g[c] = 0.0;
                     }
-                    let Some(ch) = h.clone().cholesky() else { break };
-                    delta = ch.solve(&g);
+                    factored = factor.factor(|a, b| match (a == b, frozen[a] || frozen[b]) {
+                        (true, true) => 1.0,
+                        (true, false) => jtj[(a, a)] + diagonal_extra(a),
+                        (false, true) => 0.0,
+                        (false, false) => jtj[(a.min(b), a.max(b))],
+                    });
+                    if !factored {
+                        delta.fill(0.0);
+                        break;
+                    }
+                    factor.solve_into(g.as_slice(), delta.as_mut_slice());
                     if !linear.is_empty() {
-                        delta = constrained_step(&ch, &delta, &linear, &cons_b, &frozen);
+                        delta = constrained_step(&factor, &delta, &linear, &cons_b, &frozen);
                     }
                     let mut changed = false;
                     for k in 0..n {
@@ -478,7 +502,7 @@ impl IkSolver {
                 // the step's predicted gain, 2gᵀΔ − ΔᵀHΔ (the model's decrease of the cost): once
                 // it is below `min_relative_gain` with the constraints kept, the step would not
                 // count, so stop here and save its trial and the Jacobian after it
-                let predicted = 2.0 * g.dot(&delta) - delta.dot(&(&h * &delta));
+                let predicted = if factored { 2.0 * g.dot(&delta) - factor.quadratic_form(delta.as_slice()) } else { 0.0 };
                 if violated <= self.violation_tolerance_m && predicted < self.min_relative_gain * cost {
                     done = true;
                 } else {
@@ -542,6 +566,7 @@ impl IkSolver {
             (_, v) => v.unwrap_or(0.0),
         };
         cost = merit(&err, state, violated);
+        STEP_TREE.with(|t| *t.borrow_mut() = Some(factor));
         IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax, violation_m: violated, cost }
     }
 }

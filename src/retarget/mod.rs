@@ -1,5 +1,6 @@
 //! Retargeting human motion onto the robot: human frames and contacts (`human_targets.rs`), the
-//! whole-body IK core with hard limits (`ik_solver.rs`), and the two-stage per-frame solve
+//! whole-body IK core with hard limits (`ik_solver.rs`, its normal matrix factored on the
+//! kinematic tree by `tree_cholesky.rs`), and the two-stage per-frame solve
 //! (`retargeter.rs`).
 
 mod collision_proxy;
@@ -11,6 +12,7 @@ mod retarget_error;
 mod retargeter;
 mod self_collision;
 mod stage1_hold;
+mod tree_cholesky;
 
 pub use collision_proxy::LinkCapsule;
 pub use hull_cache::HullCache;
@@ -20,3 +22,4 @@ pub use retarget_error::RetargetError;
 pub use retargeter::{RetargetOutput, RetargetStats, run};
 pub use self_collision::{CollisionSummary, ProxyGap, SelfCollisionModel};
 pub use stage1_hold::{HeldPoint, Stage1Hold};
+pub use tree_cholesky::{NotATree, TreeCholesky};

@@ -118,6 +118,18 @@ impl RobotModel {
         out
     }
 
+    /// The nearest actuated joint above joint `j` (toward the root), if any.
+    pub fn parent_joint(&self, j: usize) -> Option<usize> {
+        let mut at = self.links[self.joints[j].link].parent;
+        while let Some(l) = at {
+            if let Some(p) = self.links[l].joint {
+                return Some(p);
+            }
+            at = self.links[l].parent;
+        }
+        None
+    }
+
     /// The actuated joints (indices) on the tree path between two links: the joints whose angles
     /// change the links' relative pose.
     pub fn joints_between(&self, a: LinkId, b: LinkId) -> Vec<usize> {
