@@ -118,7 +118,8 @@ impl TreeCholesky {
     /// (all of them k's ancestors: the pattern, no fill-in).
     pub fn factor(&mut self, mut entry: impl FnMut(usize, usize) -> f64) -> bool {
         let n = self.n;
-        self.l.fill(0.0);
+        // entries off the pattern are zero from `new` on and stay zero (the updates below only
+        // subtract multiples of them), unless a factor fails part-way: then they are zeroed again
         for k in 0..n {
             let ck = self.column_at[k];
             self.l[k * n + k] = entry(ck, ck);
@@ -133,6 +134,7 @@ impl TreeCholesky {
             let row_k = &mut from_k[..n];
             let pivot = row_k[k];
             if !(pivot > 0.0) {
+                self.l.fill(0.0);
                 return false;
             }
             let d = pivot.sqrt();
@@ -267,6 +269,8 @@ mod tests {
             let n = 1 + case % 40;
             let (parent, h) = random_case(&mut rng, n, case % 2 == 1);
             let mut tc = TreeCholesky::new(&parent).unwrap();
+            // factored twice (another matrix on the same tree first): the storage is reused
+            assert!(tc.factor(|a, b| if a == b { 2.0 + h[(a, b)] } else { -h[(a, b)] / 2.0 }));
             assert!(tc.factor(|a, b| h[(a, b)]));
             let b = DVector::<f64>::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
             let mut x = vec![0.0; n];
@@ -283,12 +287,20 @@ mod tests {
     }
 
     #[test]
-    fn tree_factor_refuses_an_indefinite_matrix_and_a_cycle() {
+    fn tree_factor_refuses_an_indefinite_matrix_and_a_cycle_and_recovers() {
         let parent = vec![None, Some(0), Some(1)];
         let mut tc = TreeCholesky::new(&parent).unwrap();
         // [[1, 2, 0], [2, 1, 0], [0, 0, 1]] restricted to the chain: eigenvalue −1
         let h = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
         assert!(!tc.factor(|a, b| h[(a, b)]));
+        // the same storage factors the next matrix correctly after the failure
+        let spd = DMatrix::from_row_slice(3, 3, &[4.0, 1.0, 0.5, 1.0, 3.0, 0.25, 0.5, 0.25, 2.0]);
+        assert!(tc.factor(|a, b| spd[(a, b)]));
+        let b = DVector::from_column_slice(&[1.0, -2.0, 0.5]);
+        let mut x = vec![0.0; 3];
+        tc.solve_into(b.as_slice(), &mut x);
+        let dense = spd.clone().cholesky().unwrap().solve(&b);
+        assert!((0..3).all(|c| (x[c] - dense[c]).abs() < 1e-12), "{x:?} vs {dense:?}");
         assert_eq!(TreeCholesky::new(&[Some(1), Some(0)]).unwrap_err(), NotATree { column: 0 });
     }
 }
