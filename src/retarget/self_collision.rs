@@ -349,14 +349,12 @@ impl SelfCollisionModel {
         (best, bound)
     }
 
-    /// A checked pair's closest contact, if nearer than `within`: the broad phases (bounding
-    /// spheres, the motion bound since the last query, capsules), then the hulls.
+    /// A checked pair's closest contact, if nearer than `within`, once its bounding spheres are
+    /// (the caller tests them, inline: most pairs stop there): the motion bound since the last
+    /// query, the capsules, then the hulls.
     fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &WorldProxies, within: f64) -> Option<PartContact> {
         let (i, j) = (pair.a, pair.b);
         let (ga, gb) = (&self.links[i], &self.links[j]);
-        if !spheres_within(&w.centres[i], &w.centres[j], pair.radii_m + within) {
-            return None;
-        }
         let a_from_b = poses[ga.link].inverse() * poses[gb.link];
         if let Some((bound, then)) = pair.last.get() {
             let moved = moved_by(&a_from_b, &then, gb.reach_m);
@@ -398,7 +396,11 @@ impl SelfCollisionModel {
             if !pair_wanted(k) {
                 return;
             }
-            if let Some(contact) = self.pair_contact(pair, poses, &w, pair.clearance_m + extra) {
+            let within = pair.clearance_m + extra;
+            if !spheres_within(&w.centres[pair.a], &w.centres[pair.b], pair.radii_m + within) {
+                return;
+            }
+            if let Some(contact) = self.pair_contact(pair, poses, &w, within) {
                 f(Near { pair: Some(k), a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
             }
         };
