@@ -24,6 +24,8 @@ pub struct TreeCholesky {
     /// order a chain is a few runs (the G1's: the root's six, the waist, the limb), so the
     /// updates below are contiguous slice operations.
     runs: Vec<Vec<(usize, usize)>>,
+    /// From the first run's start to the last run's end of each position ((k, k) for a root).
+    spans: Vec<(usize, usize)>,
     /// L, row-major over positions: row k holds L[k][k] and L[k][i] for i in its runs.
     l: Vec<f64>,
     /// Whether the order is the columns' own (no permutation in the solves).
@@ -76,7 +78,7 @@ impl TreeCholesky {
         for (k, &c) in column_at.iter().enumerate() {
             position_of[c] = k;
         }
-        let runs = column_at
+        let runs: Vec<Vec<(usize, usize)>> = column_at
             .iter()
             .map(|&c| {
                 let mut anc = Vec::with_capacity(depth[c]);
@@ -96,8 +98,9 @@ impl TreeCholesky {
                 out
             })
             .collect();
+        let spans = runs.iter().enumerate().map(|(k, r)| r.first().zip(r.last()).map_or((k, k), |(f, l)| (f.0, l.1))).collect();
         let identity_order = column_at.iter().enumerate().all(|(k, &c)| k == c);
-        Ok(Self { n, parent: parent.to_vec(), column_at, position_of, runs, l: vec![0.0; n * n], identity_order })
+        Ok(Self { n, parent: parent.to_vec(), column_at, position_of, runs, spans, l: vec![0.0; n * n], identity_order })
     }
 
     pub fn dim(&self) -> usize {
@@ -180,18 +183,15 @@ impl TreeCholesky {
             let (head, tail) = y.split_at_mut(k);
             let yk = tail[0] / row_k[k];
             tail[0] = yk;
-            for &(s, e) in &self.runs[k] {
-                sub_scaled(&mut head[s..e], yk, &row_k[s..e]);
-            }
+            // over the span of k's runs at once (zero between them): one contiguous operation
+            let (s, e) = self.spans[k];
+            sub_scaled(&mut head[s..e], yk, &row_k[s..e]);
         }
         // L x = z: ancestors first
         for k in 0..n {
             let row_k = &self.l[k * n..k * n + n];
-            let mut s = y[k];
-            for &(a, e) in &self.runs[k] {
-                s -= dot(&row_k[a..e], &y[a..e]);
-            }
-            y[k] = s / row_k[k];
+            let (a, e) = self.spans[k];
+            y[k] = (y[k] - dot(&row_k[a..e], &y[a..e])) / row_k[k];
         }
     }
 
