@@ -5,8 +5,8 @@
 //! (the root's six in a chain, then each joint below its parent joint): a task's Jacobian is
 //! non-zero only on its link's ancestors. Factoring it as H = LᵀL with L lower triangular in a
 //! parent-before-child order, eliminating the last column first, makes no fill-in (L has H's
-//! pattern; Featherstone's LTL factorisation): the solves touch Σ depth entries instead of n²,
-//! and the factor updates contiguous row spans. On the G1's 35 step columns a factor and solve
+//! pattern; Featherstone's LTL factorisation): each row of a solve touches only the span of
+//! its ancestors, and the factor updates contiguous row spans. On the G1's 35 step columns a factor and solve
 //! take ~0.75× nalgebra's dense Cholesky's time, a solve alone ~0.6× (the IK's dual QP solves
 //! once per entering row). No crate factors with a given elimination tree at this size
 //! without a general sparse symbolic phase per call (written here in ~150 lines).
@@ -101,10 +101,6 @@ impl TreeCholesky {
         let spans = runs.iter().enumerate().map(|(k, r)| r.first().zip(r.last()).map_or((k, k), |(f, l)| (f.0, l.1))).collect();
         let identity_order = column_at.iter().enumerate().all(|(k, &c)| k == c);
         Ok(Self { n, parent: parent.to_vec(), column_at, position_of, runs, spans, l: vec![0.0; n * n], identity_order })
-    }
-
-    pub fn dim(&self) -> usize {
-        self.n
     }
 
     /// Whether this is the tree of these parents.
