@@ -95,10 +95,11 @@ pub struct RetargetSection {
     /// pelvis pair bind in stance and cost the feet their targets).
     pub collision_margin_m: f64,
     /// Pairs closer than margin + band enter each IK step as linearised constraints (m; default
-    /// 0.01: 4–11× a line-search trial's median relative motion of a linearised pair, 0.9–2.2 mm on
-    /// the slash, kick, punch and CMU 02_06; a pair farther out that a step would push inside its clearance is
-    /// caught by the line search's exact queries and linearised there. 0.02 kept the same
-    /// iterations and every quality line but cost 13 % more loop instructions on the slash).
+    /// 0.01: 4–11× a line-search trial's median relative motion of a linearised pair, 0.9–2.2 mm
+    /// on the slash, kick, punch and CMU 02_06; a pair farther out that a step would push inside
+    /// its clearance is caught by the line search's exact queries and linearised there. 0.02
+    /// kept the same iterations and every quality line but cost 13 % more loop instructions on
+    /// the slash).
     pub collision_band_m: f64,
     /// Link pairs moved relative to each other by ≤ 3 joints whose deepest hull overlap over
     /// those joints' whole range is shallower than this are not constrained (m; default 0.005:

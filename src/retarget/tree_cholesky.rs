@@ -6,10 +6,10 @@
 //! non-zero only on its link's ancestors. Factoring it as H = LᵀL with L lower triangular in a
 //! parent-before-child order, eliminating the last column first, makes no fill-in (L has H's
 //! pattern; Featherstone's LTL factorisation): each row of a solve touches only the span of
-//! its ancestors, and the factor updates contiguous row spans. On the G1's 35 step columns a factor and solve
-//! take ~0.75× nalgebra's dense Cholesky's time, a solve alone ~0.6× (the IK's dual QP solves
-//! once per entering row). No crate factors with a given elimination tree at this size
-//! without a general sparse symbolic phase per call (written here in ~150 lines).
+//! its ancestors, and the factor updates contiguous row spans. On the G1's 35 step columns a
+//! factor and solve take ~0.75× nalgebra's dense Cholesky's time, a solve alone ~0.6× (the
+//! IK's dual QP solves once per entering row). No crate factors with a given elimination tree
+//! at this size without a general sparse symbolic phase per call (written here in ~150 lines).
 
 /// The tree of the columns and a factor of one matrix on it.
 #[derive(Debug, Clone)]
@@ -20,9 +20,9 @@ pub struct TreeCholesky {
     /// Column at each position of the parent-before-child order, and the position of each column.
     column_at: Vec<usize>,
     position_of: Vec<usize>,
-    /// Ancestors of each position as ascending runs of positions [start, end): in a depth-first
-    /// order a chain is a few runs (the G1's: the root's six, the waist, the limb), so the
-    /// updates below are contiguous slice operations.
+    /// Ancestors of each position as ascending runs of positions [start, end) (in a depth-first
+    /// order a chain is a few runs; the G1's: the root's six, the waist, the limb): the entries
+    /// a factor copies in and scales, and the rows a position's elimination updates.
     runs: Vec<Vec<(usize, usize)>>,
     /// From the first run's start to the last run's end of each position ((k, k) for a root).
     spans: Vec<(usize, usize)>,
