@@ -6,15 +6,16 @@
 //! only on its link's ancestors),
 //! with J the stacked task Jacobians (rows: point linear velocity, link angular velocity, world),
 //! e the task errors (target − current position; rotation vector of R_target·Rᵀ), W the task
-//! weights and P selecting the joint columns (posture regularisation). Joints at a limit whose
-//! step points outward are frozen and the step re-solved (an active set), then the step is
-//! clamped into the box, so limits are never violated. The root is updated on SE(3): translation
+//! weights and P selecting the joint columns (posture regularisation). A joint at a limit whose
+//! step points outward gets the row ±Δ_j ≥ (limit − q_j) in the step's QP (below) and the step
+//! is solved again on the same factor (an active set on the box), then the step is clamped
+//! into the box, so limits are never violated. The root is updated on SE(3): translation
 //! += Δ_lin, rotation = exp(Δ_ang)·R.
 //!
 //! Optional inequality constraints (self-collision, floor), linearised at each iterate as
 //! a_i·Δ ≥ b_i, make each step the QP  min ½ΔᵀHΔ − gᵀΔ  s.t. a_i·Δ ≥ b_i  (H, g the system
 //! above), solved through its dual: Δ = Δ₀ + Σ λ_i H⁻¹a_i with λ ≥ 0 minimising
-//! ½λᵀ(A H⁻¹ Aᵀ)λ − λᵀ(b − AΔ₀), by the Lawson–Hanson active set (`constrained_step`).
+//! ½λᵀ(A H⁻¹ Aᵀ)λ − λᵀ(b − AΔ₀), by the Lawson–Hanson active set (`DualQp`).
 //! Steps are then accepted on the merit cost + ρ·max(0, Σ max(0, violation_i) − tol) (an exact
 //! l1 penalty, blind to the total violation that counts as satisfied).
 //! The rows are linearised once and kept while the task iterations converge; the exact
@@ -176,6 +177,7 @@ fn evaluate_at(model: &RobotModel, state: &IkState, tasks: &[IkTask], poses: &[I
 }
 
 /// x − x_ref in the step's coordinates: root translation, root rotation vector of R·R_refᵀ, joints.
+#[inline(never)]
 fn state_difference(x: &IkState, x_ref: &IkState, out: &mut DVector<f64>) {
     let t = x.world_from_root.translation.vector - x_ref.world_from_root.translation.vector;
     let r = (x.world_from_root.rotation * x_ref.world_from_root.rotation.inverse()).scaled_axis();
@@ -189,6 +191,7 @@ fn state_difference(x: &IkState, x_ref: &IkState, out: &mut DVector<f64>) {
 }
 
 /// `state` moved by `alpha·delta` (root on SE(3), joints clamped into their limits).
+#[inline(never)]
 fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[f64]) -> IkState {
     let mut s = state.clone();
     s.world_from_root.translation.vector += Vector3::new(delta[0], delta[1], delta[2]) * alpha;
@@ -199,127 +202,251 @@ fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[
     s
 }
 
+/// A row of the step's QP: a linearised constraint (by index), or a joint limit ±Δ_c ≥ b.
+#[derive(Debug, Clone, Copy)]
+enum QpRow {
+    Linear(usize),
+    Limit { column: usize, sign: f64 },
+}
+
 /// The QP step (module doc) through its dual, min_{λ ≥ 0} ½λᵀSλ − rᵀλ with S = A H⁻¹ Aᵀ and
 /// r = b − AΔ₀ (then Δ = Δ₀ + H⁻¹Aᵀλ), by the Lawson–Hanson active set: add the most violated
 /// row, solve S_PP λ_P = r_P over the positive set P, and step back to the boundary whenever
 /// some λ would turn negative. S_PP gets a 1e-10 relative ridge, so rows that depend on each
-/// other (more rows than joints, or a patch's corners) cannot make it singular; H⁻¹aᵢ, and
-/// aⱼ·H⁻¹aᵢ for every row j, are only computed for rows that enter P. The `frozen` step
-/// columns (a held root, joints at a limit) are zeroed in the rows.
-fn constrained_step(ch: &TreeCholesky, delta0: &DVector<f64>, rows: &[StepConstraint], b: &[f64], frozen: &[bool]) -> DVector<f64> {
-    let m = rows.len();
-    // a row with nothing movable cannot enter P (its S entry would be 0); judged once per row,
-    // the first time it is the most violated
-    let mut movable: Vec<Option<bool>> = vec![None; m];
-    let mut is_movable = |i: usize| *movable[i].get_or_insert_with(|| rows[i].a.iter().zip(frozen).filter(|(_, f)| !**f).map(|(x, _)| x * x).sum::<f64>() > 1e-12);
-    // aᵢ·Δ₀ for every row, and for each row j that has entered P the column aᵢ·H⁻¹aⱼ over all
-    // rows i: then aᵢ·Δ = aᵢ·Δ₀ + Σⱼ λⱼ aᵢ·H⁻¹aⱼ and S_PP are read off, with no dot products
-    // over the step's columns inside the iterations
-    let a_delta0: Vec<f64> = rows.iter().map(|r| r.a.dot(delta0)).collect();
-    let mut y: Vec<Option<DVector<f64>>> = vec![None; m];
-    let mut column: Vec<Option<Vec<f64>>> = vec![None; m];
-    let mut lambda = vec![0.0f64; m];
-    let mut positive: Vec<usize> = Vec::new();
-    let mut in_p = vec![false; m];
-    let mut a_delta = a_delta0.clone();
-    // violation tolerance of a row (m): far below the clearances, above round-off
-    const TOL: f64 = 1e-9;
-    for _ in 0..2 * m + 2 {
-        // the most violated row outside P
-        let worst = (0..m)
-            .filter(|&i| !in_p[i])
-            .map(|i| (i, b[i] - a_delta[i]))
-            .filter(|(_, w)| *w > TOL)
-            .filter(|(i, _)| is_movable(*i))
-            .max_by(|x, y| x.1.total_cmp(&y.1));
-        let Some((entering, _)) = worst else { break };
-        positive.push(entering);
-        in_p[entering] = true;
-        if y[entering].is_none() {
-            // H⁻¹aᵢ with the frozen columns masked: H is the identity there and uncoupled, so
-            // solving with the whole row and zeroing those entries is the same
-            let mut yi = DVector::<f64>::zeros(delta0.len());
-            ch.solve_into(rows[entering].a.as_slice(), yi.as_mut_slice());
-            for (c, f) in frozen.iter().enumerate() {
-                if *f {
-                    yi[c] = 0.0;
-                }
-            }
-            column[entering] = Some(rows.iter().map(|r| r.a.dot(&yi)).collect());
-            y[entering] = Some(yi);
+/// other (more rows than joints, or a patch's corners) cannot make it singular. The rows are
+/// the linearised constraints, and joint-limit rows added as the steps find joints at a limit
+/// moving outward (`add_limit`); H is factored once, and H⁻¹aᵢ and aⱼ·H⁻¹aᵢ for every row j are
+/// only computed for rows that enter P, and kept for the solves after more rows are added.
+/// The `frozen` step columns (a held root) are zeroed in the rows.
+struct DualQp<'a> {
+    ch: &'a TreeCholesky,
+    delta0: &'a DVector<f64>,
+    frozen: &'a [bool],
+    linear: &'a [StepConstraint],
+    rows: Vec<QpRow>,
+    b: Vec<f64>,
+    /// aᵢ·Δ₀ per row.
+    a_delta0: Vec<f64>,
+    /// Whether a row moves anything unfrozen (None: not judged yet; a row with nothing movable
+    /// cannot enter P, its S entry would be 0).
+    movable: Vec<Option<bool>>,
+    /// H⁻¹aⱼ (frozen columns masked) and the column aᵢ·H⁻¹aⱼ over all rows i, for rows j that
+    /// have entered P once.
+    y: Vec<Option<(DVector<f64>, Vec<f64>)>>,
+}
+
+impl<'a> DualQp<'a> {
+    fn new(ch: &'a TreeCholesky, delta0: &'a DVector<f64>, frozen: &'a [bool], linear: &'a [StepConstraint], b: &[f64]) -> Self {
+        let m = linear.len();
+        Self {
+            ch,
+            delta0,
+            frozen,
+            linear,
+            rows: (0..m).map(QpRow::Linear).collect(),
+            b: b.to_vec(),
+            a_delta0: linear.iter().map(|r| r.a.dot(delta0)).collect(),
+            movable: vec![None; m],
+            y: vec![None; m],
         }
-        // inner loop: the unconstrained λ over P, stepping back while some turn non-positive
-        loop {
-            let k = positive.len();
-            let mut s = DMatrix::<f64>::zeros(k, k);
-            let mut r = DVector::<f64>::zeros(k);
-            for (u, &i) in positive.iter().enumerate() {
-                r[u] = b[i] - a_delta0[i];
-                for (v, &j) in positive.iter().enumerate() {
-                    s[(u, v)] = column[j].as_ref().expect("rows in P have their column")[i];
+    }
+
+    /// aᵢ·v for row i.
+    fn dot(&self, i: usize, v: &DVector<f64>) -> f64 {
+        match self.rows[i] {
+            QpRow::Linear(k) => self.linear[k].a.dot(v),
+            QpRow::Limit { column, sign } => sign * v[column],
+        }
+    }
+
+    /// A joint-limit row sign·Δ_column ≥ b.
+    fn add_limit(&mut self, column: usize, sign: f64, b: f64) {
+        self.rows.push(QpRow::Limit { column, sign });
+        self.b.push(b);
+        self.a_delta0.push(sign * self.delta0[column]);
+        self.movable.push(Some(!self.frozen[column]));
+        self.y.push(None);
+        for (y, col) in self.y.iter_mut().flatten() {
+            col.push(sign * y[column]);
+        }
+    }
+
+    fn is_movable(&mut self, i: usize) -> bool {
+        let (rows, linear, frozen) = (&self.rows, self.linear, self.frozen);
+        *self.movable[i].get_or_insert_with(|| match rows[i] {
+            QpRow::Linear(k) => linear[k].a.iter().zip(frozen).filter(|(_, f)| !**f).map(|(x, _)| x * x).sum::<f64>() > 1e-12,
+            QpRow::Limit { column, .. } => !frozen[column],
+        })
+    }
+
+    /// H⁻¹aᵢ and its column, computed the first time row i enters P.
+    fn enter(&mut self, i: usize) {
+        if self.y[i].is_some() {
+            return;
+        }
+        // H⁻¹aᵢ with the frozen columns masked: H is the identity there and uncoupled, so
+        // solving with the whole row and zeroing those entries is the same
+        let mut yi = DVector::<f64>::zeros(self.delta0.len());
+        match self.rows[i] {
+            QpRow::Linear(k) => self.ch.solve_into(self.linear[k].a.as_slice(), yi.as_mut_slice()),
+            QpRow::Limit { column, sign } => {
+                let mut e = vec![0.0; self.delta0.len()];
+                e[column] = sign;
+                self.ch.solve_into(&e, yi.as_mut_slice());
+            }
+        }
+        for (c, f) in self.frozen.iter().enumerate() {
+            if *f {
+                yi[c] = 0.0;
+            }
+        }
+        let col = (0..self.rows.len()).map(|r| self.dot(r, &yi)).collect();
+        self.y[i] = Some((yi, col));
+    }
+
+    /// The step Δ over the rows so far (Lawson–Hanson from λ = 0).
+    fn solve(&mut self) -> DVector<f64> {
+        let m = self.rows.len();
+        let mut lambda = vec![0.0f64; m];
+        let mut positive: Vec<usize> = Vec::new();
+        let mut in_p = vec![false; m];
+        // aᵢ·Δ = aᵢ·Δ₀ + Σⱼ λⱼ aᵢ·H⁻¹aⱼ: S_PP and the violations are read off the columns, with
+        // no dot products over the step's columns inside the iterations
+        let mut a_delta = self.a_delta0.clone();
+        // violation tolerance of a row (m): far below the clearances, above round-off
+        const TOL: f64 = 1e-9;
+        for _ in 0..2 * m + 2 {
+            // the most violated row outside P
+            let mut worst: Option<(usize, f64)> = None;
+            for i in 0..m {
+                let w = self.b[i] - a_delta[i];
+                if !in_p[i] && w > TOL && worst.is_none_or(|(_, x)| w > x) && self.is_movable(i) {
+                    worst = Some((i, w));
                 }
             }
-            let ridge = 1e-10 * (0..k).map(|u| s[(u, u)]).fold(0.0, f64::max) + 1e-300;
-            for u in 0..k {
-                s[(u, u)] += ridge;
-            }
-            let Some(z) = s.cholesky().map(|c| c.solve(&r)) else { break };
-            if z.iter().all(|v| *v > 0.0) {
+            let Some((entering, _)) = worst else { break };
+            positive.push(entering);
+            in_p[entering] = true;
+            self.enter(entering);
+            let column = |j: usize| &self.y[j].as_ref().expect("rows in P have their column").1;
+            // inner loop: the unconstrained λ over P, stepping back while some turn non-positive
+            loop {
+                let k = positive.len();
+                let mut s = DMatrix::<f64>::zeros(k, k);
+                let mut r = DVector::<f64>::zeros(k);
                 for (u, &i) in positive.iter().enumerate() {
-                    lambda[i] = z[u];
+                    r[u] = self.b[i] - self.a_delta0[i];
+                    for (v, &j) in positive.iter().enumerate() {
+                        s[(u, v)] = column(j)[i];
+                    }
                 }
-                break;
-            }
-            // step from λ toward z until the first λ_i reaches 0, and drop it
-            let mut alpha = 1.0f64;
-            for (u, &i) in positive.iter().enumerate() {
-                if z[u] <= 0.0 {
-                    alpha = alpha.min(lambda[i] / (lambda[i] - z[u]));
+                let ridge = 1e-10 * (0..k).map(|u| s[(u, u)]).fold(0.0, f64::max) + 1e-300;
+                for u in 0..k {
+                    s[(u, u)] += ridge;
+                }
+                let Some(z) = s.cholesky().map(|c| c.solve(&r)) else { break };
+                if z.iter().all(|v| *v > 0.0) {
+                    for (u, &i) in positive.iter().enumerate() {
+                        lambda[i] = z[u];
+                    }
+                    break;
+                }
+                // step from λ toward z until the first λ_i reaches 0, and drop it
+                let mut alpha = 1.0f64;
+                for (u, &i) in positive.iter().enumerate() {
+                    if z[u] <= 0.0 {
+                        alpha = alpha.min(lambda[i] / (lambda[i] - z[u]));
+                    }
+                }
+                for (u, &i) in positive.iter().enumerate() {
+                    lambda[i] += alpha * (z[u] - lambda[i]);
+                }
+                positive.retain(|&i| {
+                    let keep = lambda[i] > 1e-14 * (1.0 + lambda[i].abs());
+                    if !keep {
+                        lambda[i] = 0.0;
+                        in_p[i] = false;
+                    }
+                    keep
+                });
+                if positive.is_empty() {
+                    break;
                 }
             }
-            for (u, &i) in positive.iter().enumerate() {
-                lambda[i] += alpha * (z[u] - lambda[i]);
-            }
-            positive.retain(|&i| {
-                let keep = lambda[i] > 1e-14 * (1.0 + lambda[i].abs());
-                if !keep {
-                    lambda[i] = 0.0;
-                    in_p[i] = false;
+            a_delta.copy_from_slice(&self.a_delta0);
+            for &j in &positive {
+                for (ad, c) in a_delta.iter_mut().zip(column(j)) {
+                    *ad += lambda[j] * c;
                 }
-                keep
-            });
-            if positive.is_empty() {
-                break;
             }
         }
-        a_delta.copy_from_slice(&a_delta0);
-        for &j in &positive {
-            let col = column[j].as_ref().expect("rows in P have their column");
-            for (ad, c) in a_delta.iter_mut().zip(col) {
-                *ad += lambda[j] * c;
+        let mut delta = self.delta0.clone();
+        for &i in &positive {
+            delta.axpy(lambda[i], &self.y[i].as_ref().expect("rows in P have H⁻¹a").0, 1.0);
+        }
+        delta
+    }
+}
+
+/// JᵀJ (upper triangle) and Jᵀe, task by task over each task's own columns (the root and its
+/// link's chain): a task's rows of one column are contiguous in the column-major `jac`, so each
+/// entry is a dot product of two fixed-length column pieces (`pieces`: scratch).
+fn assemble(jtj: &mut DMatrix<f64>, jte: &mut DVector<f64>, task_rows: &[(usize, usize)], task_cols: &[Vec<usize>], jac: &DMatrix<f64>, err: &DVector<f64>, pieces: &mut Vec<f64>) {
+    let (nr, nc) = (jac.nrows(), jtj.nrows());
+    let (j, h, g, e) = (jac.as_slice(), jtj.as_mut_slice(), jte.as_mut_slice(), err.as_slice());
+    // only the entries the tasks write are reset (the others stay zero from the start)
+    for cols in task_cols {
+        for (u, &a) in cols.iter().enumerate() {
+            g[a] = 0.0;
+            for &b in &cols[u..] {
+                h[a + b * nc] = 0.0;
             }
         }
     }
-    let mut delta = delta0.clone();
-    for &i in &positive {
-        delta.axpy(lambda[i], y[i].as_ref().expect("rows in P have H⁻¹a"), 1.0);
+    for (&(r0, n), cols) in task_rows.iter().zip(task_cols) {
+        match n {
+            3 => task_gram::<3>(j, nr, r0, cols, e, h, nc, g, pieces),
+            6 => task_gram::<6>(j, nr, r0, cols, e, h, nc, g, pieces),
+            _ => unreachable!("a task has 3 or 6 rows"),
+        }
     }
-    delta
+}
+
+/// One task's share of JᵀJ and Jᵀe ([`assemble`]), its R rows starting at `r0`.
+#[allow(clippy::too_many_arguments)]
+fn task_gram<const R: usize>(j: &[f64], nr: usize, r0: usize, cols: &[usize], e: &[f64], h: &mut [f64], nc: usize, g: &mut [f64], pieces: &mut Vec<f64>) {
+    let e: [f64; R] = e[r0..r0 + R].try_into().expect("R rows");
+    let dot = |x: &[f64; R], y: &[f64; R]| (0..R).map(|k| x[k] * y[k]).sum::<f64>();
+    pieces.clear();
+    for &c in cols {
+        pieces.extend_from_slice(&j[c * nr + r0..c * nr + r0 + R]);
+    }
+    let (pieces, _) = pieces.as_chunks::<R>();
+    for (u, (&a, pa)) in cols.iter().zip(pieces).enumerate() {
+        g[a] += dot(pa, &e);
+        for (&b, pb) in cols[u..].iter().zip(&pieces[u..]) {
+            h[a + b * nc] += dot(pa, pb);
+        }
+    }
 }
 
 thread_local! {
-    /// The last solve's column tree and factor storage, reused while the robot is the same.
-    static STEP_TREE: RefCell<Option<TreeCholesky>> = const { RefCell::new(None) };
+    /// The last solves' column trees and factor storage (free and held root), reused while the
+    /// robot is the same.
+    static STEP_TREES: RefCell<Vec<TreeCholesky>> = const { RefCell::new(Vec::new()) };
 }
 
 /// The step columns' tree: the root's six in a chain (linear, then angular), each joint below
-/// its parent joint (the root's last column when it has none).
-fn step_column_parents(model: &RobotModel) -> Vec<Option<usize>> {
+/// its parent joint (the root's last column when it has none). A held root's columns are frozen
+/// (H is the identity there, uncoupled): then they stand alone and each limb from the root is
+/// a tree of its own, which the factor and solves no longer span.
+fn step_column_parents(model: &RobotModel, fixed_root: bool) -> Vec<Option<usize>> {
+    let root_last = (!fixed_root).then_some(5);
     (0..6 + model.dof())
         .map(|c| match c {
             0 => None,
-            1..6 => Some(c - 1),
-            _ => Some(model.parent_joint(c - 6).map_or(5, |p| 6 + p)),
+            1..6 => root_last.map(|_| c - 1),
+            _ => model.parent_joint(c - 6).map(|p| 6 + p).or(root_last),
         })
         .collect()
 }
@@ -397,11 +524,17 @@ impl IkSolver {
         // buffers reused by every iteration
         let mut jtj = DMatrix::<f64>::zeros(cols, cols);
         let mut jte = DVector::<f64>::zeros(cols);
+        let mut pieces: Vec<f64> = Vec::with_capacity(6 * cols);
         let mut g = DVector::<f64>::zeros(cols);
         // H has the branch-induced pattern of the step columns' tree (a task's Jacobian is
         // non-zero on its link's ancestors only): factored on that tree, without fill-in
-        let parents = step_column_parents(model);
-        let mut factor = STEP_TREE.with(|t| t.borrow_mut().take()).filter(|f| f.is_tree_of(&parents)).unwrap_or_else(|| TreeCholesky::new(&parents).expect("a robot's joints form a tree"));
+        let parents = step_column_parents(model, self.fixed_root);
+        let cached = STEP_TREES.with(|t| {
+            let mut trees = t.borrow_mut();
+            let at = trees.iter().position(|f| f.is_tree_of(&parents));
+            at.map(|k| trees.swap_remove(k))
+        });
+        let mut factor = cached.unwrap_or_else(|| TreeCholesky::new(&parents).expect("a robot's joints form a tree"));
         let diagonal_extra = |c: usize| self.damping * self.damping + if c >= 6 { self.posture_weight } else { 0.0 };
         // each task's rows and columns (the root's 6 and its link's chain, sorted: the upper
         // triangle of JᵀJ is then a < b)
@@ -416,7 +549,6 @@ impl IkSolver {
             c.sort_unstable();
             task_cols.push(c);
         }
-        let mut row_buf: Vec<f64> = Vec::with_capacity(cols);
         loop {
             let converged = iterations >= self.max_iterations || (pmax < self.tolerance_m && rmax < self.tolerance_rad && violated <= self.violation_tolerance_m);
             // the iterations have nothing more to do on these rows
@@ -441,64 +573,60 @@ impl IkSolver {
                 }
                 // JᵀJ (upper triangle) and Jᵀe over each task's columns only: the root and its
                 // own chain, ≤ 16 of the 35
-                jtj.fill(0.0);
-                jte.fill(0.0);
-                for (t, (first_row, n_rows)) in task_rows.iter().enumerate() {
-                    let cols_t = &task_cols[t];
-                    for r in *first_row..first_row + n_rows {
-                        let e = err[r];
-                        row_buf.clear();
-                        row_buf.extend(cols_t.iter().map(|&c| jac[(r, c)]));
-                        for (u, &a) in cols_t.iter().enumerate() {
-                            let ja = row_buf[u];
-                            jte[a] += ja * e;
-                            for (v, &b) in cols_t.iter().enumerate().skip(u) {
-                                jtj[(a, b)] += ja * row_buf[v];
+                assemble(&mut jtj, &mut jte, &task_rows, &task_cols, &jac, &err, &mut pieces);
+                // a held root's six step columns are frozen: H has the identity's rows and
+                // columns there; no step (predicted gain 0) when H cannot be factored
+                let frozen: Vec<bool> = (0..cols).map(|c| c < 6 && self.fixed_root).collect();
+                let mut delta0 = DVector::<f64>::zeros(cols);
+                g.copy_from(&jte);
+                for k in 0..n {
+                    g[6 + k] += self.posture_weight * (posture[k] - state.q[k]);
+                }
+                for c in (0..cols).filter(|&c| frozen[c]) {
+                    g[c] = 0.0;
+                }
+                let factored = factor.factor(|a, b| match (a == b, frozen[a] || frozen[b]) {
+                    (true, true) => 1.0,
+                    (true, false) => jtj[(a, a)] + diagonal_extra(a),
+                    (false, true) => 0.0,
+                    (false, false) => jtj[(a.min(b), a.max(b))],
+                });
+                let delta = if !factored {
+                    delta0
+                } else {
+                    factor.solve_into(g.as_slice(), delta0.as_mut_slice());
+                    // active set on the box: a joint at a limit whose step would leave it gets
+                    // the row ±Δ ≥ (limit − q) in the QP, and the step is solved again (H stays
+                    // factored); the step is then clamped into the box
+                    let outward = |delta: &DVector<f64>, k: usize| {
+                        let d = delta[6 + k];
+                        if state.q[k] <= lo[k] + 1e-9 && d < -1e-9 {
+                            Some((1.0, lo[k] - state.q[k]))
+                        } else if state.q[k] >= hi[k] - 1e-9 && d > 1e-9 {
+                            Some((-1.0, state.q[k] - hi[k]))
+                        } else {
+                            None
+                        }
+                    };
+                    let mut qp: Option<DualQp> = None;
+                    let mut limited = vec![false; n];
+                    let mut delta = if linear.is_empty() { delta0.clone() } else { qp.insert(DualQp::new(&factor, &delta0, &frozen, &linear, &cons_b)).solve() };
+                    for _pass in 0..n {
+                        let mut changed = false;
+                        for k in 0..n {
+                            if let Some((sign, b)) = outward(&delta, k).filter(|_| !limited[k]) {
+                                limited[k] = true;
+                                changed = true;
+                                qp.get_or_insert_with(|| DualQp::new(&factor, &delta0, &frozen, &linear, &cons_b)).add_limit(6 + k, sign, b);
                             }
                         }
-                    }
-                }
-                // active set: freeze joints at a limit whose step would leave the box (per step
-                // column; a held root's six are frozen from the start)
-                let mut frozen: Vec<bool> = (0..cols).map(|c| c < 6 && self.fixed_root).collect();
-                let mut delta = DVector::<f64>::zeros(cols);
-                // H = JᵀJ + λ²I + w_p·P with the frozen columns' rows and columns the
-                // identity's; no step (predicted gain 0) when it cannot be factored
-                let mut factored = false;
-                for _pass in 0..4 {
-                    g.copy_from(&jte);
-                    for k in 0..n {
-                        g[6 + k] += self.posture_weight * (posture[k] - state.q[k]);
-                    }
-                    for c in (0..cols).filter(|&c| frozen[c]) {
-                        g[c] = 0.0;
-                    }
-                    factored = factor.factor(|a, b| match (a == b, frozen[a] || frozen[b]) {
-                        (true, true) => 1.0,
-                        (true, false) => jtj[(a, a)] + diagonal_extra(a),
-                        (false, true) => 0.0,
-                        (false, false) => jtj[(a.min(b), a.max(b))],
-                    });
-                    if !factored {
-                        delta.fill(0.0);
-                        break;
-                    }
-                    factor.solve_into(g.as_slice(), delta.as_mut_slice());
-                    if !linear.is_empty() {
-                        delta = constrained_step(&factor, &delta, &linear, &cons_b, &frozen);
-                    }
-                    let mut changed = false;
-                    for k in 0..n {
-                        let d = delta[6 + k];
-                        if !frozen[6 + k] && ((state.q[k] <= lo[k] + 1e-9 && d < -1e-9) || (state.q[k] >= hi[k] - 1e-9 && d > 1e-9)) {
-                            frozen[6 + k] = true;
-                            changed = true;
+                        match (&mut qp, changed) {
+                            (Some(qp), true) => delta = qp.solve(),
+                            _ => break,
                         }
                     }
-                    if !changed {
-                        break;
-                    }
-                }
+                    delta
+                };
                 // the step's predicted gain, 2gᵀΔ − ΔᵀHΔ (the model's decrease of the cost): once
                 // it is below `min_relative_gain` with the constraints kept, the step would not
                 // count, so stop here and save its trial and the Jacobian after it
@@ -566,7 +694,69 @@ impl IkSolver {
             (_, v) => v.unwrap_or(0.0),
         };
         cost = merit(&err, state, violated);
-        STEP_TREE.with(|t| *t.borrow_mut() = Some(factor));
+        STEP_TREES.with(|t| {
+            let mut trees = t.borrow_mut();
+            // two trees (free and held root) per robot; a new robot's replace the old ones
+            if trees.len() >= 2 {
+                trees.remove(0);
+            }
+            trees.push(factor);
+        });
         IkOutcome { iterations, max_position_error_m: pmax, max_rotation_error_rad: rmax, violation_m: violated, cost }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A random SPD matrix on a chain of n columns (every entry on the pattern), its factor, and a g.
+    fn random_system(rng: &mut rand::rngs::StdRng, n: usize) -> (DMatrix<f64>, TreeCholesky, DVector<f64>) {
+        let a = DMatrix::<f64>::from_fn(n + 3, n, |_, _| rng.random_range(-1.0..1.0));
+        let h = a.transpose() * &a + DMatrix::<f64>::identity(n, n) * 0.1;
+        let parents: Vec<Option<usize>> = (0..n).map(|c| c.checked_sub(1)).collect();
+        let mut ch = TreeCholesky::new(&parents).unwrap();
+        assert!(ch.factor(|i, j| h[(i, j)]));
+        let g = DVector::<f64>::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
+        (h, ch, g)
+    }
+
+    #[test]
+    fn limit_rows_give_the_step_with_those_joints_held() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let n = 9;
+        let mut checked = 0;
+        for _ in 0..50 {
+            let (h, ch, g) = random_system(&mut rng, n);
+            let mut delta0 = DVector::<f64>::zeros(n);
+            ch.solve_into(g.as_slice(), delta0.as_mut_slice());
+            let frozen = vec![false; n];
+            // hold every column the unconstrained step moves below −0.1 at Δ ≥ 0
+            let held: Vec<usize> = (0..n).filter(|&c| delta0[c] < -0.1).collect();
+            if held.is_empty() {
+                continue;
+            }
+            let mut qp = DualQp::new(&ch, &delta0, &frozen, &[], &[]);
+            for &c in &held {
+                qp.add_limit(c, 1.0, 0.0);
+            }
+            let delta = qp.solve();
+            checked += 1;
+            // independent answer: the KKT system of min ½ΔᵀHΔ − gᵀΔ with the held Δ = 0 when
+            // every multiplier is ≥ 0 (else the QP frees that column): check the optimality
+            // conditions directly, H Δ − g = Σ μ_c e_c with μ ≥ 0 on the held, 0 elsewhere
+            let residual = &h * &delta - &g;
+            for c in 0..n {
+                if held.contains(&c) {
+                    assert!(delta[c] >= -1e-9, "held column {c} moved to {}", delta[c]);
+                    assert!(residual[c] >= -1e-9, "multiplier of {c} is {}", residual[c]);
+                    assert!((residual[c] * delta[c]).abs() < 1e-9, "complementarity at {c}");
+                } else {
+                    assert!(residual[c].abs() < 1e-9, "free column {c} has gradient {}", residual[c]);
+                }
+            }
+        }
+        assert!(checked >= 20, "only {checked} cases held a column");
     }
 }
