@@ -126,10 +126,18 @@ fn spheres_within(a: &Point3<f64>, b: &Point3<f64>, reach: f64) -> bool {
     reach > 0.0 && (a - b).norm_squared() < reach * reach
 }
 
-/// World positions at one pose: each link's bounding-sphere centre and each capsule's segment.
-struct WorldProxies {
+/// World positions at one pose: each link's bounding-sphere centre, and each capsule's segment
+/// once a query needs it (most pairs and floor links stop at the spheres or the motion bound).
+struct WorldProxies<'p> {
+    poses: &'p [Isometry3<f64>],
     centres: Vec<Point3<f64>>,
-    ends: Vec<(Vector3<f64>, Vector3<f64>)>,
+    ends: Vec<Option<(Vector3<f64>, Vector3<f64>)>>,
+}
+
+impl WorldProxies<'_> {
+    fn ends(&mut self, capsules: &[LinkCapsule], c: usize) -> (Vector3<f64>, Vector3<f64>) {
+        *self.ends[c].get_or_insert_with(|| capsules[c].world(self.poses))
+    }
 }
 
 /// What one pass over every pair found (`SelfCollisionModel::summary`).
@@ -286,9 +294,9 @@ impl SelfCollisionModel {
         self.links.iter().map(|g| poses[g.link] * Point3::from(g.centre)).collect()
     }
 
-    /// World positions of the links' bounding-sphere centres and the capsules' segments.
-    fn world(&self, poses: &[Isometry3<f64>]) -> WorldProxies {
-        WorldProxies { centres: self.centres(poses), ends: self.capsules.iter().map(|c| c.world(poses)).collect() }
+    /// World positions of the links' bounding-sphere centres (the capsules' segments on demand).
+    fn world<'p>(&self, poses: &'p [Isometry3<f64>]) -> WorldProxies<'p> {
+        WorldProxies { poses, centres: self.centres(poses), ends: vec![None; self.capsules.len()] }
     }
 
     /// Restricts the following queries to the pairs whose bounding spheres are within `reach_m`
@@ -352,7 +360,7 @@ impl SelfCollisionModel {
     /// A checked pair's closest contact, if nearer than `within`, once its bounding spheres are
     /// (the caller tests them, inline: most pairs stop there): the motion bound since the last
     /// query, the capsules, then the hulls.
-    fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &WorldProxies, within: f64) -> Option<PartContact> {
+    fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &mut WorldProxies, within: f64) -> Option<PartContact> {
         let (i, j) = (pair.a, pair.b);
         let (ga, gb) = (&self.links[i], &self.links[j]);
         let a_from_b = poses[ga.link].inverse() * poses[gb.link];
@@ -367,8 +375,8 @@ impl SelfCollisionModel {
         let mut caps_gap = f64::INFINITY;
         for x in ga.capsules.clone() {
             for y in gb.capsules.clone() {
-                let ((a0, a1), (b0, b1)) = (&w.ends[x], &w.ends[y]);
-                let (p, q) = closest_points(a0, a1, b0, b1);
+                let ((a0, a1), (b0, b1)) = (w.ends(&self.capsules, x), w.ends(&self.capsules, y));
+                let (p, q) = closest_points(&a0, &a1, &b0, &b1);
                 caps_gap = caps_gap.min((p - q).norm() - self.capsules[x].radius_m - self.capsules[y].radius_m);
             }
         }
@@ -390,7 +398,7 @@ impl SelfCollisionModel {
     /// [`near`](Self::near) over the pairs (by index) and floor links (by geometry index) that
     /// `pair_wanted` and `floor_wanted` accept.
     fn near_where(&self, poses: &[Isometry3<f64>], extra: f64, mut pair_wanted: impl FnMut(usize) -> bool, mut floor_wanted: impl FnMut(usize) -> bool, mut f: impl FnMut(Near)) {
-        let w = self.world(poses);
+        let mut w = self.world(poses);
         let mut visit = |k: usize| {
             let pair = &self.pairs[k];
             if !pair_wanted(k) {
@@ -400,7 +408,7 @@ impl SelfCollisionModel {
             if !spheres_within(&w.centres[pair.a], &w.centres[pair.b], pair.radii_m + within) {
                 return;
             }
-            if let Some(contact) = self.pair_contact(pair, poses, &w, within) {
+            if let Some(contact) = self.pair_contact(pair, poses, &mut w, within) {
                 f(Near { pair: Some(k), a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
             }
         };
@@ -413,9 +421,13 @@ impl SelfCollisionModel {
                 continue;
             }
             let g = &self.links[l];
-            // the capsules contain the hulls: skip the hull scan when every capsule is high enough
+            // the bounding sphere contains the capsules, and they the hulls: skip the hull scan
+            // when the sphere, or else every capsule, is high enough
+            if w.centres[l].z - g.radius_m >= self.margin_m + extra {
+                continue;
+            }
             let low_capsule = g.capsules.clone().map(|c| {
-                let (a0, a1) = &w.ends[c];
+                let (a0, a1) = w.ends(&self.capsules, c);
                 a0.z.min(a1.z) - self.capsules[c].radius_m
             });
             if low_capsule.fold(f64::INFINITY, f64::min) >= self.margin_m + extra {
