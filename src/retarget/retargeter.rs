@@ -414,8 +414,13 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
             collision.prepare(&poses, STAGE1_REACH_M);
             stage1_iterations += solve1.solve_within(model, &mut st, &stage1, &posture, Some(&collision), bounds).iterations;
             model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
-            collision.prepare(&poses, STAGE2_REACH_M);
+            // judged on the pairs the solve kept (all of them if some link went beyond their
+            // reach), whose last linearisation's gap bounds skip most
+            if !collision.prepared_covers(&poses, cfg.stage1_tolerance_m) {
+                collision.release();
+            }
             stage1_bound = collision.worst_violation(&poses, cfg.stage1_tolerance_m) > -cfg.stage1_tolerance_m;
+            collision.prepare(&poses, STAGE2_REACH_M);
             stage1_constrained_frames.push(f);
         }
         // (`poses` are at stage 1's answer: both paths above end with its FK)

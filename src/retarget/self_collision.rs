@@ -17,6 +17,9 @@
 //! the floor, a = e_zᵀ J(p_low). The last linearisation is kept: `violation_near` judges a pair
 //! that has moved < `LINEAR_TRUST_M` since by its rows and every other pair by hull queries,
 //! and `stale` says when a pair may have moved near its clearance (time to linearise again).
+//! The linearisation's pass also keeps a lower bound on every prepared pair's gap
+//! (`GapReference`): the queries after it skip a pair while that bound, less how far each of
+//! its two links has moved since, still clears their threshold.
 
 use std::cell::Cell;
 
@@ -78,6 +81,19 @@ pub struct SelfCollisionModel {
     prepared: std::cell::RefCell<Option<Prepared>>,
     /// The rows of the last `linearise`, for `violation_near`.
     linearisation: std::cell::RefCell<Linearisation>,
+    /// The prepared pairs' gap bounds at the last `linearise`, for the queries after it.
+    reference: std::cell::RefCell<Option<GapReference>>,
+}
+
+/// Lower bounds on the prepared pairs' gaps at one pose (the last linearisation), with each
+/// link's pose then: while link a has moved by δ_a and b by δ_b since (`moved_by`, in the world),
+/// the pair's gap is still ≥ bound − δ_a − δ_b, so a query whose threshold that clears skips it
+/// without its sphere, motion or capsule tests.
+struct GapReference {
+    /// World pose of each geometry's link.
+    poses: Vec<Isometry3<f64>>,
+    /// Per pair (m; −∞ for a pair not visited).
+    lower_m: Vec<f64>,
 }
 
 /// Relative motion below which a linearised pair is judged by its rows instead of a hull query
@@ -235,7 +251,7 @@ impl SelfCollisionModel {
             }
         };
         let floor: Vec<usize> = (0..links.len()).filter(|&k| !in_foot(links[k].link)).collect();
-        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, prepared: Default::default(), linearisation: Default::default() };
+        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, prepared: Default::default(), linearisation: Default::default(), reference: Default::default() };
         // clearances from the zero pose
         let zero = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
         for i in 0..if self_collision { me.links.len() } else { 0 } {
@@ -311,6 +327,7 @@ impl SelfCollisionModel {
             .map(|(k, _)| k)
             .collect();
         *self.prepared.borrow_mut() = Some(Prepared { pairs, centres, reach_m });
+        *self.reference.borrow_mut() = None;
     }
 
     /// Whether the prepared pairs still hold every pair that can be within its clearance +
@@ -327,6 +344,7 @@ impl SelfCollisionModel {
     /// Back to checking every pair.
     pub fn release(&self) {
         *self.prepared.borrow_mut() = None;
+        *self.reference.borrow_mut() = None;
     }
 
     /// Number of checked link pairs.
@@ -360,14 +378,15 @@ impl SelfCollisionModel {
     /// A checked pair's closest contact, if nearer than `within`, once its bounding spheres are
     /// (the caller tests them, inline: most pairs stop there): the motion bound since the last
     /// query, the capsules, then the hulls.
-    fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &mut WorldProxies, within: f64) -> Option<PartContact> {
+    /// With it, a lower bound on the pair's gap at these poses (m).
+    fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &mut WorldProxies, within: f64) -> (Option<PartContact>, f64) {
         let (i, j) = (pair.a, pair.b);
         let (ga, gb) = (&self.links[i], &self.links[j]);
         let a_from_b = poses[ga.link].inverse() * poses[gb.link];
         if let Some((bound, then)) = pair.last.get() {
             let moved = moved_by(&a_from_b, &then, gb.reach_m);
             if bound - moved >= within {
-                return None;
+                return (None, bound - moved);
             }
         }
         // the capsules contain the hulls, so their gap bounds the hulls' from below; a pair they
@@ -382,11 +401,11 @@ impl SelfCollisionModel {
         }
         if caps_gap >= within {
             pair.last.set(Some((caps_gap, a_from_b)));
-            return None;
+            return (None, caps_gap);
         }
         let (best, bound) = self.hull_contact(i, j, poses, within, &pair.warm);
         pair.last.set(Some((bound, a_from_b)));
-        best
+        (best, bound)
     }
 
     /// Calls `f` for every checked pair closer than its clearance + `extra`, and every floor link
@@ -395,20 +414,54 @@ impl SelfCollisionModel {
         self.near_where(poses, extra, |_| true, |_| true, f)
     }
 
+    /// [`near`](Self::near), keeping each visited pair's gap bound as the reference for the
+    /// queries after it (`GapReference`).
+    fn near_as_reference(&self, poses: &[Isometry3<f64>], extra: f64, f: impl FnMut(Near)) {
+        let mut lower_m = vec![f64::NEG_INFINITY; self.pairs.len()];
+        *self.reference.borrow_mut() = None;
+        self.visit_near(poses, extra, |_| true, |_| true, f, Some(&mut lower_m));
+        let poses = self.links.iter().map(|g| poses[g.link]).collect();
+        *self.reference.borrow_mut() = Some(GapReference { poses, lower_m });
+    }
+
     /// [`near`](Self::near) over the pairs (by index) and floor links (by geometry index) that
     /// `pair_wanted` and `floor_wanted` accept.
-    fn near_where(&self, poses: &[Isometry3<f64>], extra: f64, mut pair_wanted: impl FnMut(usize) -> bool, mut floor_wanted: impl FnMut(usize) -> bool, mut f: impl FnMut(Near)) {
+    fn near_where(&self, poses: &[Isometry3<f64>], extra: f64, pair_wanted: impl FnMut(usize) -> bool, floor_wanted: impl FnMut(usize) -> bool, f: impl FnMut(Near)) {
+        self.visit_near(poses, extra, pair_wanted, floor_wanted, f, None)
+    }
+
+    /// [`near_where`](Self::near_where); with `record`, each visited pair's gap bound is written
+    /// there (and the reference is not used).
+    fn visit_near(&self, poses: &[Isometry3<f64>], extra: f64, mut pair_wanted: impl FnMut(usize) -> bool, mut floor_wanted: impl FnMut(usize) -> bool, mut f: impl FnMut(Near), mut record: Option<&mut Vec<f64>>) {
         let mut w = self.world(poses);
+        let reference = self.reference.borrow();
+        // each link's motion since the reference (m)
+        let moved: Option<(Vec<f64>, &[f64])> = reference.as_ref().filter(|_| record.is_none()).map(|r| {
+            let moved = self.links.iter().zip(&r.poses).map(|(g, then)| moved_by(&poses[g.link], then, g.reach_m)).collect();
+            (moved, r.lower_m.as_slice())
+        });
         let mut visit = |k: usize| {
             let pair = &self.pairs[k];
             if !pair_wanted(k) {
                 return;
             }
             let within = pair.clearance_m + extra;
+            if let Some((moved, lower)) = &moved {
+                if lower[k] - moved[pair.a] - moved[pair.b] >= within {
+                    return;
+                }
+            }
             if !spheres_within(&w.centres[pair.a], &w.centres[pair.b], pair.radii_m + within) {
+                if let Some(r) = record.as_deref_mut() {
+                    r[k] = (w.centres[pair.a] - w.centres[pair.b]).norm() - pair.radii_m;
+                }
                 return;
             }
-            if let Some(contact) = self.pair_contact(pair, poses, &mut w, within) {
+            let (contact, bound) = self.pair_contact(pair, poses, &mut w, within);
+            if let Some(r) = record.as_deref_mut() {
+                r[k] = bound;
+            }
+            if let Some(contact) = contact {
                 f(Near { pair: Some(k), a: pair.a, b: pair.b, contact, clearance_m: pair.clearance_m });
             }
         };
@@ -558,7 +611,7 @@ impl StepConstraints for SelfCollisionModel {
     fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>) {
         let cols = 6 + model.dof();
         let mut found = Vec::new();
-        self.near(poses, self.band_m, |n| found.push(n));
+        self.near_as_reference(poses, self.band_m, |n| found.push(n));
         // each involved link's Jacobian, once
         let mut jacobians: Vec<Option<LinkJacobian>> = (0..self.links.len()).map(|_| None).collect();
         for n in &found {

@@ -152,3 +152,38 @@ fn a_held_point_row_is_the_derivative_of_its_distance() {
         }
     }
 }
+
+#[test]
+fn queries_after_a_linearisation_find_what_fresh_queries_find() {
+    use mimic::retarget::{SelfCollisionModel, StepConstraints};
+    let robot = crate::common::g1_config();
+    let model = crate::common::g1_model();
+    let meshes = mimic::robot::CollisionMeshes::load(&robot).unwrap();
+    let cfg = mimic::config::Config::default().retarget;
+    let feet: Vec<String> = robot.feet.iter().map(|f| f.body.clone()).collect();
+    let build = || SelfCollisionModel::build(&model, &meshes, &feet, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, true).unwrap();
+    let (with_reference, fresh) = (build(), build());
+    let mut rng = crate::common::rng(5);
+    let mut compared = 0;
+    for _ in 0..6 {
+        let q0 = crate::common::random_q(&model, &mut rng);
+        let root = Isometry3::translation(0.0, 0.0, 0.8);
+        let poses0 = model.forward_kinematics(&root, &q0).unwrap();
+        // the linearisation keeps its gap bounds; the other model never linearises
+        with_reference.prepare(&poses0, 0.2);
+        fresh.prepare(&poses0, 0.2);
+        let mut rows = Vec::new();
+        with_reference.linearise(&model, &IkState { world_from_root: root, q: q0.clone() }, &poses0, &mut rows);
+        for step in [0.002, 0.01, 0.05] {
+            use rand::Rng;
+            let q1: Vec<f64> = q0.iter().map(|q| q + rng.random_range(-step..step)).collect();
+            let poses1 = model.forward_kinematics(&root, &q1).unwrap();
+            let (a, b) = (with_reference.violation(&poses1), fresh.violation(&poses1));
+            assert!((a - b).abs() < 1e-5, "violation {a} after the linearisation, {b} fresh (step {step} rad)");
+            let (a, b) = (with_reference.worst_violation(&poses1, 0.002), fresh.worst_violation(&poses1, 0.002));
+            assert!(a == b || (a - b).abs() < 1e-5, "worst violation {a} after the linearisation, {b} fresh (step {step} rad)");
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 18);
+}
