@@ -246,7 +246,16 @@ fn gjk(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, dir0
         }
     } else {
         let dir0 = dir0.or_else(|| pos12.translation.try_normalize()).unwrap_or(Vector::X);
-        simplex.reset(CsoPoint::from_shapes(pos12, a, b, dir0));
+        let s0 = CsoPoint::from_shapes(pos12, a, b, dir0);
+        // the shapes' separation along the last query's separating direction bounds the gap
+        // from below (−d·s for the support point s of A − B along a unit d): still apart by
+        // more than asked, nothing more is needed
+        let lower = -dir0.dot(s0.point);
+        if lower > max_dist {
+            warm.set(([(Vector::ZERO, Vector::ZERO); 3], 0));
+            return Gjk::Apart { dir: dir0, lower_m: lower };
+        }
+        simplex.reset(s0);
     }
     let result = gjk_from(pos12, a, b, max_dist, &mut simplex, count > 0);
     let mut keep = ([(Vector::ZERO, Vector::ZERO); 3], 0u8);

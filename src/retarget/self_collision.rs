@@ -81,7 +81,8 @@ pub struct SelfCollisionModel {
     prepared: std::cell::RefCell<Option<Prepared>>,
     /// The rows of the last `linearise`, for `violation_near`.
     linearisation: std::cell::RefCell<Linearisation>,
-    /// The prepared pairs' gap bounds at the last `linearise`, for the queries after it.
+    /// Gap bounds at the last `linearise` (fresh for the pairs it queried, carried less their
+    /// motion for those the last bounds still cleared), for the queries after it.
     reference: std::cell::RefCell<Option<GapReference>>,
 }
 
@@ -327,7 +328,6 @@ impl SelfCollisionModel {
             .map(|(k, _)| k)
             .collect();
         *self.prepared.borrow_mut() = Some(Prepared { pairs, centres, reach_m });
-        *self.reference.borrow_mut() = None;
     }
 
     /// Whether the prepared pairs still hold every pair that can be within its clearance +
@@ -344,7 +344,6 @@ impl SelfCollisionModel {
     /// Back to checking every pair.
     pub fn release(&self) {
         *self.prepared.borrow_mut() = None;
-        *self.reference.borrow_mut() = None;
     }
 
     /// Number of checked link pairs.
@@ -418,7 +417,6 @@ impl SelfCollisionModel {
     /// queries after it (`GapReference`).
     fn near_as_reference(&self, poses: &[Isometry3<f64>], extra: f64, f: impl FnMut(Near)) {
         let mut lower_m = vec![f64::NEG_INFINITY; self.pairs.len()];
-        *self.reference.borrow_mut() = None;
         self.visit_near(poses, extra, |_| true, |_| true, f, Some(&mut lower_m));
         let poses = self.links.iter().map(|g| poses[g.link]).collect();
         *self.reference.borrow_mut() = Some(GapReference { poses, lower_m });
@@ -430,13 +428,13 @@ impl SelfCollisionModel {
         self.visit_near(poses, extra, pair_wanted, floor_wanted, f, None)
     }
 
-    /// [`near_where`](Self::near_where); with `record`, each visited pair's gap bound is written
-    /// there (and the reference is not used).
+    /// [`near_where`](Self::near_where); with `record`, each visited pair's gap bound at these
+    /// poses is written there (for a pair the reference skips: its bound less the motion).
     fn visit_near(&self, poses: &[Isometry3<f64>], extra: f64, mut pair_wanted: impl FnMut(usize) -> bool, mut floor_wanted: impl FnMut(usize) -> bool, mut f: impl FnMut(Near), mut record: Option<&mut Vec<f64>>) {
         let mut w = self.world(poses);
         let reference = self.reference.borrow();
         // each link's motion since the reference (m)
-        let moved: Option<(Vec<f64>, &[f64])> = reference.as_ref().filter(|_| record.is_none()).map(|r| {
+        let moved: Option<(Vec<f64>, &[f64])> = reference.as_ref().map(|r| {
             let moved = self.links.iter().zip(&r.poses).map(|(g, then)| moved_by(&poses[g.link], then, g.reach_m)).collect();
             (moved, r.lower_m.as_slice())
         });
@@ -447,7 +445,11 @@ impl SelfCollisionModel {
             }
             let within = pair.clearance_m + extra;
             if let Some((moved, lower)) = &moved {
-                if lower[k] - moved[pair.a] - moved[pair.b] >= within {
+                let bound = lower[k] - moved[pair.a] - moved[pair.b];
+                if bound >= within {
+                    if let Some(r) = record.as_deref_mut() {
+                        r[k] = bound;
+                    }
                     return;
                 }
             }

@@ -5,11 +5,12 @@
 //! (the root's six in a chain, then each joint below its parent joint): a task's Jacobian is
 //! non-zero only on its link's ancestors. Factoring it as H = LᵀL with L lower triangular in a
 //! parent-before-child order, eliminating the last column first, makes no fill-in (L has H's
-//! pattern; Featherstone's LTL factorisation): each row of a solve touches only the span of
-//! its ancestors, and the factor updates contiguous row spans. On the G1's 35 step columns a
-//! factor and solve take ~0.75× nalgebra's dense Cholesky's time, a solve alone ~0.6× (the
-//! IK's dual QP solves once per entering row). No crate factors with a given elimination tree
-//! at this size without a general sparse symbolic phase per call (written here in ~150 lines).
+//! pattern; Featherstone's LTL factorisation). L is stored packed on that pattern: each row
+//! holds its ancestors' entries in ascending order, and since a row's ancestors form a chain,
+//! the ancestors of its j-th ancestor are its first j, so each update of the factor is one
+//! contiguous slice operation and the solves touch the pattern only (the IK's dual QP solves
+//! once per entering row). No crate factors with a given elimination tree at this size
+//! without a general sparse symbolic phase per call (written here in ~150 lines).
 
 /// The tree of the columns and a factor of one matrix on it.
 #[derive(Debug, Clone)]
@@ -20,13 +21,13 @@ pub struct TreeCholesky {
     /// Column at each position of the parent-before-child order, and the position of each column.
     column_at: Vec<usize>,
     position_of: Vec<usize>,
-    /// Ancestors of each position as ascending runs of positions [start, end) (in a depth-first
-    /// order a chain is a few runs; the G1's: the root's six, the waist, the limb): the entries
-    /// a factor copies in and scales, and the rows a position's elimination updates.
-    runs: Vec<Vec<(usize, usize)>>,
-    /// From the first run's start to the last run's end of each position ((k, k) for a root).
-    spans: Vec<(usize, usize)>,
-    /// L, row-major over positions: row k holds L[k][k] and L[k][i] for i in its runs.
+    /// The ancestors of each position, ascending: position k's are `ancestors[first[k]..first[k + 1]]`.
+    /// They form a chain, so the ancestors of its j-th are its first j.
+    ancestors: Vec<usize>,
+    first: Vec<usize>,
+    /// L's diagonal, and its off-diagonal entries packed like `ancestors`: L[k][ancestors[i]] is
+    /// `l[i]` for i in position k's range (the pattern only: nothing else is stored).
+    diagonal: Vec<f64>,
     l: Vec<f64>,
     /// Whether the order is the columns' own (no permutation in the solves).
     identity_order: bool,
@@ -37,11 +38,6 @@ pub struct TreeCholesky {
 #[error("column {column}'s parent chain is not a tree (parent out of range or a cycle)")]
 pub struct NotATree {
     pub column: usize,
-}
-
-/// Σ a·b over two slices of one length.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// y −= s·x over two slices of one length.
@@ -78,34 +74,31 @@ impl TreeCholesky {
         for (k, &c) in column_at.iter().enumerate() {
             position_of[c] = k;
         }
-        let runs: Vec<Vec<(usize, usize)>> = column_at
-            .iter()
-            .map(|&c| {
-                let mut anc = Vec::with_capacity(depth[c]);
-                let mut at = parent[c];
-                while let Some(p) = at {
-                    anc.push(position_of[p]);
-                    at = parent[p];
-                }
-                anc.sort_unstable();
-                let mut out: Vec<(usize, usize)> = Vec::new();
-                for i in anc {
-                    match out.last_mut() {
-                        Some(r) if r.1 == i => r.1 = i + 1,
-                        _ => out.push((i, i + 1)),
-                    }
-                }
-                out
-            })
-            .collect();
-        let spans = runs.iter().enumerate().map(|(k, r)| r.first().zip(r.last()).map_or((k, k), |(f, l)| (f.0, l.1))).collect();
+        let mut ancestors = Vec::new();
+        let mut first = vec![0];
+        for &c in &column_at {
+            let start = ancestors.len();
+            let mut at = parent[c];
+            while let Some(p) = at {
+                ancestors.push(position_of[p]);
+                at = parent[p];
+            }
+            ancestors[start..].sort_unstable();
+            first.push(ancestors.len());
+        }
         let identity_order = column_at.iter().enumerate().all(|(k, &c)| k == c);
-        Ok(Self { n, parent: parent.to_vec(), column_at, position_of, runs, spans, l: vec![0.0; n * n], identity_order })
+        let entries = ancestors.len();
+        Ok(Self { n, parent: parent.to_vec(), column_at, position_of, ancestors, first, diagonal: vec![0.0; n], l: vec![0.0; entries], identity_order })
     }
 
     /// Whether this is the tree of these parents.
     pub fn is_tree_of(&self, parent: &[Option<usize>]) -> bool {
         self.parent == parent
+    }
+
+    /// Position k's ancestors (positions, ascending) and its range in `l`.
+    fn range(&self, k: usize) -> std::ops::Range<usize> {
+        self.first[k]..self.first[k + 1]
     }
 
     /// Factors the matrix whose entry (a, b) (columns, with a == b or a an ancestor of b or b of
@@ -114,43 +107,34 @@ impl TreeCholesky {
     ///
     /// Eliminating the last position k first: L[k][k] = √H[k][k], L[k][i] = H[k][i]/L[k][k]
     /// for its ancestors i, then H[i][j] −= L[k][i]·L[k][j] for ancestors j = i or above i
-    /// (all of them k's ancestors: the pattern, no fill-in).
+    /// (all of them k's ancestors, the first ones of its chain: the pattern, no fill-in).
     pub fn factor(&mut self, mut entry: impl FnMut(usize, usize) -> f64) -> bool {
-        let n = self.n;
-        // entries off the pattern are zero from `new` on and stay zero (the updates below only
-        // subtract multiples of them), unless a factor fails part-way: then they are zeroed again
-        for k in 0..n {
+        for k in 0..self.n {
             let ck = self.column_at[k];
-            self.l[k * n + k] = entry(ck, ck);
-            for &(s, e) in &self.runs[k] {
-                for i in s..e {
-                    self.l[k * n + i] = entry(ck, self.column_at[i]);
-                }
+            self.diagonal[k] = entry(ck, ck);
+            for e in self.range(k) {
+                self.l[e] = entry(ck, self.column_at[self.ancestors[e]]);
             }
         }
-        for k in (0..n).rev() {
-            let (above, from_k) = self.l.split_at_mut(k * n);
-            let row_k = &mut from_k[..n];
-            let pivot = row_k[k];
+        for k in (0..self.n).rev() {
+            let pivot = self.diagonal[k];
             if !(pivot > 0.0) {
-                self.l.fill(0.0);
                 return false;
             }
             let d = pivot.sqrt();
-            row_k[k] = d;
-            let runs = &self.runs[k];
-            for &(s, e) in runs {
-                for v in &mut row_k[s..e] {
-                    *v /= d;
-                }
+            self.diagonal[k] = d;
+            let range = self.range(k);
+            let (above, from_k) = self.l.split_at_mut(range.start);
+            let row_k = &mut from_k[..range.len()];
+            for v in row_k.iter_mut() {
+                *v /= d;
             }
-            // row k is zero off its pattern (so is every row: by induction), so the update of
-            // row i runs over its whole span 0..=i as one contiguous slice operation
-            for &(s, e) in runs {
-                for i in s..e {
-                    let lki = row_k[i];
-                    sub_scaled(&mut above[i * n..i * n + i + 1], lki, &row_k[..i + 1]);
-                }
+            // the j-th ancestor i has the first j as its own: its row is updated on those
+            for (j, &i) in self.ancestors[range].iter().enumerate() {
+                let lki = row_k[j];
+                self.diagonal[i] -= lki * lki;
+                let start = self.first[i];
+                sub_scaled(&mut above[start..start + j], lki, &row_k[..j]);
             }
         }
         true
@@ -172,28 +156,25 @@ impl TreeCholesky {
 
     /// The two triangular solves on y (indexed by position): LᵀL y' = y.
     fn solve_in_order(&self, y: &mut [f64]) {
-        let n = self.n;
         // Lᵀ z = y: the last position first, passing its share up to its ancestors
-        for k in (0..n).rev() {
-            let row_k = &self.l[k * n..k * n + n];
-            let (head, tail) = y.split_at_mut(k);
-            let yk = tail[0] / row_k[k];
-            tail[0] = yk;
-            // over the span of k's runs at once (zero between them): one contiguous operation
-            let (s, e) = self.spans[k];
-            sub_scaled(&mut head[s..e], yk, &row_k[s..e]);
+        for k in (0..self.n).rev() {
+            let yk = y[k] / self.diagonal[k];
+            y[k] = yk;
+            let range = self.range(k);
+            for (&i, &lki) in self.ancestors[range.clone()].iter().zip(&self.l[range]) {
+                y[i] -= yk * lki;
+            }
         }
         // L x = z: ancestors first
-        for k in 0..n {
-            let row_k = &self.l[k * n..k * n + n];
-            let (a, e) = self.spans[k];
-            y[k] = (y[k] - dot(&row_k[a..e], &y[a..e])) / row_k[k];
+        for k in 0..self.n {
+            let range = self.range(k);
+            let dot: f64 = self.ancestors[range.clone()].iter().zip(&self.l[range]).map(|(&i, &lki)| lki * y[i]).sum();
+            y[k] = (y[k] - dot) / self.diagonal[k];
         }
     }
 
     /// xᵀHx = |Lx|² for the last factored H (x indexed by column).
     pub fn quadratic_form(&self, x: &[f64]) -> f64 {
-        let n = self.n;
         let permuted: Vec<f64>;
         let x = if self.identity_order {
             x
@@ -201,10 +182,10 @@ impl TreeCholesky {
             permuted = self.column_at.iter().map(|&c| x[c]).collect();
             &permuted
         };
-        (0..n)
+        (0..self.n)
             .map(|k| {
-                let row_k = &self.l[k * n..k * n + n];
-                let lx = row_k[k] * x[k] + self.runs[k].iter().map(|&(s, e)| dot(&row_k[s..e], &x[s..e])).sum::<f64>();
+                let range = self.range(k);
+                let lx = self.diagonal[k] * x[k] + self.ancestors[range.clone()].iter().zip(&self.l[range]).map(|(&i, &lki)| lki * x[i]).sum::<f64>();
                 lx * lx
             })
             .sum()
@@ -213,8 +194,7 @@ impl TreeCholesky {
     /// Whether columns a and b lie on one ancestor line (their entry may be non-zero).
     pub fn related(&self, a: usize, b: usize) -> bool {
         let (pa, pb) = (self.position_of[a], self.position_of[b]);
-        let within = |k: usize, i: usize| self.runs[k].iter().any(|&(s, e)| (s..e).contains(&i));
-        pa == pb || within(pa, pb) || within(pb, pa)
+        pa == pb || self.ancestors[self.range(pa)].contains(&pb) || self.ancestors[self.range(pb)].contains(&pa)
     }
 }
 
