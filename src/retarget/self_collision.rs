@@ -320,13 +320,15 @@ impl SelfCollisionModel {
     /// of each other (plus their clearance) at these poses: one solve moves no link farther.
     pub fn prepare(&self, poses: &[Isometry3<f64>], reach_m: f64) {
         let centres = self.centres(poses);
-        let pairs: Vec<usize> = self
-            .pairs
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| spheres_within(&centres[p.a], &centres[p.b], p.radii_m + p.clearance_m + self.band_m + reach_m))
-            .map(|(k, _)| k)
-            .collect();
+        // every index is written and the length advances only for the pairs kept (no branch
+        // on a test whose outcome is close to random from pair to pair)
+        let mut pairs = vec![0usize; self.pairs.len()];
+        let mut kept = 0;
+        for (k, p) in self.pairs.iter().enumerate() {
+            pairs[kept] = k;
+            kept += usize::from(spheres_within(&centres[p.a], &centres[p.b], p.radii_m + p.clearance_m + self.band_m + reach_m));
+        }
+        pairs.truncate(kept);
         *self.prepared.borrow_mut() = Some(Prepared { pairs, centres, reach_m });
     }
 
