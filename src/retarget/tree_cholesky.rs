@@ -158,6 +158,10 @@ impl TreeCholesky {
     fn solve_in_order(&self, y: &mut [f64]) {
         // Lᵀ z = y: the last position first, passing its share up to its ancestors
         for k in (0..self.n).rev() {
+            // a right-hand side on a few chains (a constraint row) leaves most positions zero here
+            if y[k] == 0.0 {
+                continue;
+            }
             let yk = y[k] / self.diagonal[k];
             y[k] = yk;
             let range = self.range(k);
