@@ -536,8 +536,8 @@ impl IkSolver {
         });
         let mut factor = cached.unwrap_or_else(|| TreeCholesky::new(&parents).expect("a robot's joints form a tree"));
         let diagonal_extra = |c: usize| self.damping * self.damping + if c >= 6 { self.posture_weight } else { 0.0 };
-        // each task's rows and columns (the root's 6 and its link's chain, sorted: the upper
-        // triangle of JᵀJ is then a < b)
+        // each task's rows and columns (the root's 6 unless held, and its link's chain, sorted:
+        // the upper triangle of JᵀJ is then a < b)
         let mut task_rows = Vec::with_capacity(tasks.len());
         let mut task_cols: Vec<Vec<usize>> = Vec::with_capacity(tasks.len());
         let mut first_row = 0;
@@ -545,7 +545,10 @@ impl IkSolver {
             let n_rows = 3 + if t.target_rotation.is_some() { 3 } else { 0 };
             task_rows.push((first_row, n_rows));
             first_row += n_rows;
-            let mut c: Vec<usize> = (0..6).chain(model.chain_joints(t.link).into_iter().map(|j| 6 + j)).collect();
+            // (a held root's columns are frozen: H and g are the identity's and zero there, so
+            // its JᵀJ and Jᵀe entries are not needed)
+            let root_columns = if self.fixed_root { 0..0 } else { 0..6 };
+            let mut c: Vec<usize> = root_columns.chain(model.chain_joints(t.link).into_iter().map(|j| 6 + j)).collect();
             c.sort_unstable();
             task_cols.push(c);
         }
