@@ -112,7 +112,9 @@ pub struct RetargetSection {
     /// tasks conflict, so the cost never reaches zero; at 1e-4 a mirrored walk's collision-bound
     /// frame stopped an iteration apart from the original, 7 mrad, and 1e-5 mirrors to 3e-5 rad).
     pub min_relative_gain: f64,
-    /// Capsules fitted per collision link, stacked along its mesh's principal axis (default 3).
+    /// Capsules fitted per collision link, stacked along its mesh's principal axis (default 1:
+    /// they only screen pairs before the exact hull query, and more capsules cost more segment
+    /// tests than the hull queries they save).
     pub capsules_per_link: usize,
     /// Weight of the posture term (1/rad²; default 0.2): smooths frame to frame and settles
     /// the joints no task determines (wrists, shoulder yaw).
@@ -151,7 +153,7 @@ impl Default for RetargetSection {
             tolerated_overlap_m: 0.005,
             avoid_self_collision: true,
             min_relative_gain: 1e-5,
-            capsules_per_link: 3,
+            capsules_per_link: 1,
             posture_weight: 0.2,
             posture_to_standing: 0.1,
         }

@@ -1,4 +1,4 @@
-//! Self-collision and floor proxies for retargeting: a few bounding capsules per link, fitted to
+//! Self-collision and floor proxies for retargeting: bounding capsules per link (`retarget.capsules_per_link`, default one), fitted to
 //! slices of the link's URDF collision mesh (spheres and cylinders taken as they are) (principal axis of each slice's vertices; radius =
 //! the largest vertex distance from the axis segment, so the capsules contain the mesh).
 
