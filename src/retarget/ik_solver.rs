@@ -177,7 +177,6 @@ fn evaluate_at(model: &RobotModel, state: &IkState, tasks: &[IkTask], poses: &[I
 }
 
 /// x − x_ref in the step's coordinates: root translation, root rotation vector of R·R_refᵀ, joints.
-#[inline(never)]
 fn state_difference(x: &IkState, x_ref: &IkState, out: &mut DVector<f64>) {
     let t = x.world_from_root.translation.vector - x_ref.world_from_root.translation.vector;
     let r = (x.world_from_root.rotation * x_ref.world_from_root.rotation.inverse()).scaled_axis();
@@ -191,7 +190,6 @@ fn state_difference(x: &IkState, x_ref: &IkState, out: &mut DVector<f64>) {
 }
 
 /// `state` moved by `alpha·delta` (root on SE(3), joints clamped into their limits).
-#[inline(never)]
 fn stepped(state: &IkState, delta: &DVector<f64>, alpha: f64, lo: &[f64], hi: &[f64]) -> IkState {
     let mut s = state.clone();
     s.world_from_root.translation.vector += Vector3::new(delta[0], delta[1], delta[2]) * alpha;
@@ -535,6 +533,8 @@ impl IkSolver {
             at.map(|k| trees.swap_remove(k))
         });
         let mut factor = cached.unwrap_or_else(|| TreeCholesky::new(&parents).expect("a robot's joints form a tree"));
+        // a held root's six step columns are frozen: H has the identity's rows and columns there
+        let frozen: Vec<bool> = (0..cols).map(|c| c < 6 && self.fixed_root).collect();
         let diagonal_extra = |c: usize| self.damping * self.damping + if c >= 6 { self.posture_weight } else { 0.0 };
         // each task's rows and columns (the root's 6 unless held, and its link's chain, sorted:
         // the upper triangle of JᵀJ is then a < b)
@@ -577,9 +577,7 @@ impl IkSolver {
                 // JᵀJ (upper triangle) and Jᵀe over each task's columns only: the root and its
                 // own chain, ≤ 16 of the 35
                 assemble(&mut jtj, &mut jte, &task_rows, &task_cols, &jac, &err, &mut pieces);
-                // a held root's six step columns are frozen: H has the identity's rows and
-                // columns there; no step (predicted gain 0) when H cannot be factored
-                let frozen: Vec<bool> = (0..cols).map(|c| c < 6 && self.fixed_root).collect();
+                // no step (predicted gain 0) when H cannot be factored
                 let mut delta0 = DVector::<f64>::zeros(cols);
                 g.copy_from(&jte);
                 for k in 0..n {
@@ -611,24 +609,23 @@ impl IkSolver {
                             None
                         }
                     };
-                    let mut qp: Option<DualQp> = None;
+                    let mut qp = DualQp::new(&factor, &delta0, &frozen, &linear, &cons_b);
                     let mut limited = vec![false; n];
-                    let mut delta = if linear.is_empty() { delta0.clone() } else { qp.insert(DualQp::new(&factor, &delta0, &frozen, &linear, &cons_b)).solve() };
-                    for _pass in 0..n {
+                    let mut delta = if linear.is_empty() { delta0.clone() } else { qp.solve() };
+                    loop {
                         let mut changed = false;
                         for k in 0..n {
                             if let Some((sign, b)) = outward(&delta, k).filter(|_| !limited[k]) {
                                 limited[k] = true;
                                 changed = true;
-                                qp.get_or_insert_with(|| DualQp::new(&factor, &delta0, &frozen, &linear, &cons_b)).add_limit(6 + k, sign, b);
+                                qp.add_limit(6 + k, sign, b);
                             }
                         }
-                        match (&mut qp, changed) {
-                            (Some(qp), true) => delta = qp.solve(),
-                            _ => break,
+                        if !changed {
+                            break delta;
                         }
+                        delta = qp.solve();
                     }
-                    delta
                 };
                 // the step's predicted gain, 2gᵀΔ − ΔᵀHΔ (the model's decrease of the cost): once
                 // it is below `min_relative_gain` with the constraints kept, the step would not
