@@ -64,13 +64,25 @@ fn print_summary(r: &Report) {
         println!("  joint speed         {} over velocity limits, {} frames over the cap, max {:.2} rad/s", m.joint_velocity_violations.count, m.joint_speed_over_cap_frames, m.max_joint_speed_rad_s);
         println!("  self-collision      {} frames (max depth {:.1} mm)", m.self_collision_frames, m.self_collision_max_depth_mm);
         println!("  jitter              {:.1} m/s³", m.jitter_m_per_s3);
+        let (pa, la) = (&m.pelvis_acceleration_g, &m.link_acceleration_g);
+        println!("  acceleration        pelvis max {:.1} g (frame {}), any link max {:.1} g ({}, frame {})", pa.max, pa.frame, la.max, la.link, la.frame);
         println!("  tracking (assisted) mean {:.1} max {:.1} mm; assist force mean {:.3} max {:.3} of m·g", m.tracking_error_mm.mean, m.tracking_error_mm.max, m.assist_force_fraction_of_weight.mean, m.assist_force_fraction_of_weight.max);
         println!("  free rollout        {:.2} s{}; PHC {} BeyondMimic {}", m.free_rollout_s, if m.free_rollout_fell { " until a fall" } else { ", no fall" }, m.tracking_success.phc, m.tracking_success.beyondmimic);
         println!("  rapier agreement    {:.2}% of foot-frames, max depth difference {:.3} mm", 100.0 * m.rapier_contact_agreement, m.rapier_depth_diff_mm.max);
         for f in &t.verdict.failed {
-            println!("  failed: {} = {:.3} > {:.3}", f.metric, f.value, f.limit);
+            println!("  failed: {} = {:.3} > {:.3}{}", f.metric, f.value, f.limit, frame_list(&f.frames));
         }
     }
     let tm = &r.timing_s;
     println!("time: load {:.2} s, replay {:.2} s, assisted {:.2} s, free {:.2} s, rapier {:.3} s, metrics {:.3} s", tm.load_s, tm.replay_s, tm.assisted_rollout_s, tm.free_rollout_s, tm.rapier_s, tm.metrics_s);
+}
+
+/// " in frames 3, 4, 9 (+12 more)" for a per-frame check, "" for a clip-wide one.
+fn frame_list(frames: &[usize]) -> String {
+    if frames.is_empty() {
+        return String::new();
+    }
+    let shown: Vec<String> = frames.iter().take(10).map(|f| f.to_string()).collect();
+    let more = if frames.len() > 10 { format!(" (+{} more)", frames.len() - 10) } else { String::new() };
+    format!(" in frame{} {}{more}", if frames.len() == 1 { "" } else { "s" }, shown.join(", "))
 }

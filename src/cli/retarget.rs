@@ -64,6 +64,16 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
         Some(c) => println!("self-collision proxies overlap in {} frames (deepest {:.1} mm, {} / {})", s.proxy_collision_frames.len(), -1000.0 * c.gap_m, c.link_a, c.link_b),
         None => println!("no self-collision proxy overlap ({} link pairs kept {:.0} mm apart)", s.collision_pairs_checked, 1000.0 * config.retarget.collision_margin_m),
     }
+    let fi = &s.fidelity;
+    let (pa, la) = (&fi.pelvis_acceleration, &fi.link_acceleration);
+    println!(
+        "fidelity: root {:.0} mm off the scaled pelvis (median; max {:.0} at frame {}), {} root jumps (worst {:.0} mm beyond the human), pelvis acceleration max {:.1} g (human {:.1}), any link {:.1} g (human {:.1}), jerk ratio {:.2}",
+        fi.root_deviation_median_mm, fi.root_deviation_max_mm, fi.root_deviation_max_frame, fi.root_jumps.frames.len(), fi.root_jumps.worst_beyond_human_mm, pa.robot_max_g, pa.human_max_g, la.robot_max_g, la.human_max_g, fi.jerk_ratio
+    );
+    let worst = fi.position_error_mm.iter().max_by(|a, b| a.1.p95.total_cmp(&b.1.p95));
+    if let Some((link, e)) = worst {
+        println!("fidelity: largest position error vs the scaled human: {link} mean {:.0} p95 {:.0} max {:.0} mm (retarget.json has every correspondence)", e.mean, e.p95, e.max);
+    }
     println!("wrote {} ({})", csv.display(), args.format);
     Ok(Outcome::Pass)
 }

@@ -46,7 +46,13 @@ pub struct RetargetSection {
     /// must win every conflict, or it drags) …
     pub foot_weight: f64,
     pub foot_rotation_weight: f64,
-    /// … pelvis (default 10, 1) …
+    /// … a swing foot's position weight (1/m²; default 20; its rotation weight scales with it):
+    /// a swing foot must not drag the root (at 1000 the kick's kicking foot pulled the pelvis
+    /// 37 cm off its target, which snapped back in one frame); blended log-linearly into
+    /// `foot_weight` over `plant_blend_frames` on each side of a contact.
+    pub swing_foot_weight: f64,
+    /// … pelvis (default 100, 1: at 10 the planted feet held the root 4–9 cm off the scaled
+    /// pelvis and its vertical sway tripled the pelvis jerk) …
     pub root_weight: f64,
     pub root_rotation_weight: f64,
     /// … hands (default 5) …
@@ -132,7 +138,8 @@ impl Default for RetargetSection {
             plant_blend_frames: 4,
             foot_weight: 1000.0,
             foot_rotation_weight: 10.0,
-            root_weight: 10.0,
+            swing_foot_weight: 20.0,
+            root_weight: 100.0,
             root_rotation_weight: 1.0,
             hand_weight: 5.0,
             joint_weight: 1.0,
@@ -209,6 +216,18 @@ pub struct ValidateSection {
     /// balance controller needs 0.3–0.9 m·g on real walks, so only motions that need more than
     /// their own weight on average fail it).
     pub max_assist_mean_fraction: f64,
+    /// Verdict: max pelvis acceleration in any frame (g; default 4: the human pelvis peaks at
+    /// 2.7 g in the shared mocap at 30 fps (Bandai kick), a root that lags and snaps back 40 cm
+    /// reaches 46 g). Second differences of the pelvis origin × fps².
+    pub max_pelvis_acceleration_g: f64,
+    /// Verdict: max acceleration of any link in any frame (g; default 30: human joints peak at
+    /// 20 g in the shared mocap at 30 fps (the kick's foot), and a one-frame 33 cm pop of a limb
+    /// is 30 g).
+    pub max_link_acceleration_g: f64,
+    /// Verdict: max assist force in any frame of the assisted rollout (fraction of m·g; default
+    /// 3: the largest on the 17 shared clips retargeted is ~2 m·g (the dash); a teleport needs
+    /// the assist to throw the robot).
+    pub max_assist_peak_fraction: f64,
 }
 
 impl Default for ValidateSection {
@@ -233,6 +252,9 @@ impl Default for ValidateSection {
             max_joint_limit_violations: 0,
             max_self_collision_frames: 0,
             max_assist_mean_fraction: 1.0,
+            max_pelvis_acceleration_g: 4.0,
+            max_link_acceleration_g: 30.0,
+            max_assist_peak_fraction: 3.0,
         }
     }
 }

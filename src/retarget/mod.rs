@@ -4,6 +4,7 @@
 //! (`retargeter.rs`).
 
 mod collision_proxy;
+mod fidelity;
 mod hull_cache;
 mod human_targets;
 mod ik_solver;
@@ -15,6 +16,7 @@ mod stage1_hold;
 mod tree_cholesky;
 
 pub use collision_proxy::LinkCapsule;
+pub use fidelity::{AccelerationPeak, ErrorStats, Fidelity, RootJumps, accelerations_g, path_scale, root_jumps};
 pub use hull_cache::HullCache;
 pub use human_targets::{HumanFoot, HumanTargets};
 pub use ik_solver::{IkOutcome, IkSolver, IkState, IkTask, StepConstraint, StepConstraints};

@@ -22,6 +22,7 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
+use super::fidelity::{self, Fidelity, FidelityInput, MeasuredPoint};
 use super::human_targets::{HumanTargets, require};
 use super::{HeldPoint, IkSolver, IkState, IkTask, RetargetError, SelfCollisionModel, Stage1Hold};
 use crate::body::{BodyJoint, HumanMotion, median};
@@ -91,6 +92,8 @@ pub struct RetargetStats {
     /// The human's own foot sliding (mm/frame at the robot's scale): horizontal motion of the lower
     /// sole joint (heel or toe) between consecutive contact frames, the yardstick for the robot's.
     pub human_foot_sliding_mm_per_frame: crate::validate::MeanP95,
+    /// How closely the motion follows the scaled human (`fidelity.rs`, docs/metrics.md).
+    pub fidelity: Fidelity,
 }
 
 pub struct RetargetOutput {
@@ -109,9 +112,12 @@ struct RobotDims {
     /// Sole centre in the foot link frame, and the sole points relative to it.
     sole_centre: Vector3<f64>,
     sole_points: Vec<Vector3<f64>>,
-    /// Half the hip-centre and shoulder-centre distances (m).
+    /// Half the hip-centre distance (m).
     half_hip_m: f64,
-    half_shoulder_m: f64,
+    /// The torso link's origin (the waist pivot) in the pelvis frame, and each shoulder (left,
+    /// right) in the torso frame, at the zero pose: the arms hang from the robot's own shoulders.
+    torso_in_pelvis: Vector3<f64>,
+    shoulder_in_torso: [Vector3<f64>; 2],
 }
 
 fn robot_dims(model: &RobotModel, robot: &RobotConfig, meshes: &CollisionMeshes) -> Result<RobotDims, RetargetError> {
@@ -144,7 +150,8 @@ fn robot_dims(model: &RobotModel, robot: &RobotConfig, meshes: &CollisionMeshes)
         sole_centre: centre,
         sole_points,
         half_hip_m: (hip - hip_r).norm() / 2.0,
-        half_shoulder_m: (shoulder - at("right_shoulder_roll_link")?).norm() / 2.0,
+        torso_in_pelvis: at("torso_link")?,
+        shoulder_in_torso: [shoulder - at("torso_link")?, at("right_shoulder_roll_link")? - at("torso_link")?],
     })
 }
 
@@ -194,25 +201,30 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     // move sideways (along the pelvis / torso left axis) by the width difference, so a foot under
     // the human's hip lands under the robot's hip and legs and arms do not cut into each other
     let human_half_hip = bone(human, LeftHip, RightHip)? / 2.0;
-    let human_half_shoulder = bone(human, LeftShoulder, RightShoulder)? / 2.0;
     let hip_shift = dims.half_hip_m - s * human_half_hip;
-    let shoulder_shift = dims.half_shoulder_m - s * human_half_shoulder;
     let left_axis = |q: &UnitQuaternion<f64>| {
         let y = q * Vector3::y();
         Vector3::new(y.x, y.y, 0.0).try_normalize(1e-9).unwrap_or(Vector3::y())
     };
     let side_sign = |j: BodyJoint| if j.name().starts_with("left") { 1.0 } else { -1.0 };
     let leg_shift = |f: usize, j: BodyJoint| side_sign(j) * hip_shift * left_axis(&targets.pelvis_rotation[f]);
-    let arm_shift = |f: usize, j: BodyJoint| side_sign(j) * shoulder_shift * left_axis(&targets.torso_rotation[f]);
 
     // ---- planted feet: per contact interval, median sole xy and mean heading
     let b = cfg.plant_blend_frames;
     let mut foot_targets: [Vec<(Vector3<f64>, UnitQuaternion<f64>)>; 2] = [Vec::new(), Vec::new()];
+    // the scaled human's own sole centres, before planting (what fidelity is measured against)
+    let mut human_soles: [Vec<Vector3<f64>>; 2] = [Vec::new(), Vec::new()];
     for side in 0..2 {
         let foot = &targets.feet[side];
         let ankle = if side == 0 { LeftAnkle } else { RightAnkle };
         let mut tgt: Vec<(Vector3<f64>, UnitQuaternion<f64>)> = (0..n).map(|f| (scaled(foot.sole_mid[f]) + leg_shift(f, ankle), foot.rotation[f])).collect();
-        let mut offset: Vec<Option<(Vector3<f64>, f64, f64)>> = vec![None; n]; // (xy offset, yaw offset, weight)
+        human_soles[side] = tgt.iter().map(|t| t.0).collect();
+        // next to a contact the target is the plant blended into the human's own by a smooth
+        // weight w (smootherstep, 1 at the contact, 0 after plant_blend_frames): position,
+        // heading, tilt and swing clearance together, so the foot leaves and reaches its plant
+        // at rest (zero velocity and acceleration at the contact's edge): it lifts before it
+        // moves and stops before it lands
+        let mut blend: Vec<Option<(Vector3<f64>, UnitQuaternion<f64>, f64)>> = vec![None; n]; // (plant, its rotation, w)
         for &(a, e) in &foot.contacts {
             let mut xs: Vec<f64> = (a..=e).map(|f| tgt[f].0.x).collect();
             let mut ys: Vec<f64> = (a..=e).map(|f| tgt[f].0.y).collect();
@@ -221,42 +233,57 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                 (a..=e).map(|f| yaw_of(&tgt[f].1).cos()).sum::<f64>(),
             );
             let plant = Vector3::new(median(&mut xs).unwrap(), median(&mut ys).unwrap(), 0.0);
-            let yaw = sx.atan2(sy);
+            let plant_rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), sx.atan2(sy));
             for f in a..=e {
-                tgt[f] = (plant, UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw));
+                tgt[f] = (plant, plant_rotation);
             }
-            // blend the plant's offset out over b frames on each side
             for k in 1..=b {
-                let w = 1.0 - k as f64 / (b + 1) as f64;
-                for (f, edge) in [(a.checked_sub(k), a), (Some(e + k).filter(|x| *x < n), e)] {
-                    let Some(f) = f else { continue };
-                    if foot.in_contact[f] {
-                        continue;
-                    }
-                    let human_edge = scaled(foot.sole_mid[edge]) + leg_shift(edge, ankle);
-                    let d = Vector3::new(plant.x - human_edge.x, plant.y - human_edge.y, 0.0);
-                    // the short way round: headings near ±π must not blend through a full turn
-                    let dyaw = wrap_angle(yaw - yaw_of(&foot.rotation[edge]));
-                    if offset[f].is_none_or(|o| o.2 < w) {
-                        offset[f] = Some((d, dyaw, w));
+                let u = 1.0 - k as f64 / (b + 1) as f64;
+                let w = u * u * u * (u * (6.0 * u - 15.0) + 10.0);
+                for f in [a.checked_sub(k), Some(e + k).filter(|x| *x < n)].into_iter().flatten() {
+                    if !foot.in_contact[f] && blend[f].is_none_or(|o| o.2 < w) {
+                        blend[f] = Some((plant, plant_rotation, w));
                     }
                 }
             }
         }
         for f in 0..n {
-            if let Some((d, dyaw, w)) = offset[f] {
-                tgt[f].0 += w * d;
-                tgt[f].1 = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), w * dyaw) * tgt[f].1;
+            let mut near_plant = if foot.in_contact[f] { 1.0 } else { 0.0 };
+            if let Some((plant, plant_rotation, w)) = blend[f] {
+                // the height lets go sooner (w²) than the position and rotation (2w − w²), both
+                // as smooth as w at either end: the first swing frame is off the floor while the
+                // foot has hardly moved over it
+                let (w_up, w_flat) = (w * w, w * (2.0 - w));
+                let p = tgt[f].0.lerp(&plant, w_flat);
+                tgt[f].0 = Vector3::new(p.x, p.y, (1.0 - w_up) * tgt[f].0.z);
+                // the short way round: headings near ±π must not blend through a full turn
+                tgt[f].1 = tgt[f].1.try_slerp(&plant_rotation, w_flat, 1e-9).unwrap_or(plant_rotation);
+                near_plant = w_up;
             }
             // no sole point under the floor at the target orientation, and a swing foot clears
-            // the floor by `swing_clearance_m` (a foot grazing the floor while moving would slide)
+            // the floor by `swing_clearance_m` (a foot grazing the floor while moving would
+            // slide), reached over the same blend
             let mirror = if side == 0 { 1.0 } else { -1.0 };
             let lowest = dims.sole_points.iter().map(|p| (tgt[f].1 * Vector3::new(p.x, mirror * p.y, p.z)).z).fold(f64::INFINITY, f64::min);
-            let clearance = if foot.in_contact[f] { 0.0 } else { cfg.swing_clearance_m };
+            let clearance = (1.0 - near_plant) * cfg.swing_clearance_m;
             tgt[f].0.z = tgt[f].0.z.max(clearance - lowest);
         }
         foot_targets[side] = tgt;
     }
+
+    // each foot's weight share per frame: 1 in contact, swing_foot_weight / foot_weight in the
+    // swing, log-linear with a smooth step over plant_blend_frames on each side of a contact
+    let foot_weight_share: [Vec<f64>; 2] = [0, 1].map(|side| {
+        let contact = &targets.feet[side].in_contact;
+        let ratio = (cfg.swing_foot_weight / cfg.foot_weight).clamp(1e-9, 1.0);
+        (0..n)
+            .map(|f| {
+                let d = (0..n).filter(|k| contact[*k]).map(|k| k.abs_diff(f)).min().unwrap_or(usize::MAX);
+                let t = (1.0 - d as f64 / (b + 1) as f64).clamp(0.0, 1.0);
+                ratio.powf(1.0 - t * t * (3.0 - 2.0 * t))
+            })
+            .collect()
+    });
 
     // ---- tasks per frame
     let link = |name: &str| model.link_id(name);
@@ -316,19 +343,30 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     // whether the last constrained stage-1 answer had a constraint within tolerance of binding
     let mut stage1_bound = false;
     let mut poses = vec![Isometry3::identity(); model.links.len()];
+    let mut human_pelvis = Vec::with_capacity(n);
+    let mut root_targets = Vec::with_capacity(n);
+    let mut measured: Vec<MeasuredPoint> = Vec::new();
     for f in 0..n {
         let hip_centre = (require(human, f, LeftHip)? + require(human, f, RightHip)?) / 2.0;
         let root_rot = targets.pelvis_rotation[f];
         let root_pos = scaled(hip_centre) + root_rot * dims.pelvis_from_hip_centre;
+        human_pelvis.push(hip_centre);
+        root_targets.push(root_pos);
         let mut stage1 = Vec::new();
         let mut stage2 = Vec::new();
+        let mut n_measured = 0;
+        // the robot's shoulder with its pelvis at the root target and its torso at the human's
+        // torso orientation: the arm targets hang from it (a scaled human shoulder sits lower on
+        // the G1's longer torso, and hands placed from it pulled the whole robot 4 cm down)
+        let robot_shoulder = |j: BodyJoint| root_pos + root_rot * dims.torso_in_pelvis + targets.torso_rotation[f] * dims.shoulder_in_torso[if side_sign(j) > 0.0 { 0 } else { 1 }];
         for &(hj, l, kind, stage) in &resolved {
             let task = match kind {
                 CorrespondenceKind::Root => IkTask { link: l, point_in_link: Vector3::zeros(), target_in_world: root_pos, target_rotation: Some(root_rot), position_weight: cfg.root_weight, rotation_weight: cfg.root_rotation_weight },
                 CorrespondenceKind::Foot => {
                     let side = if matches!(hj, LeftAnkle | LeftHeel | LeftToe) { 0 } else { 1 };
                     let (p, r) = foot_targets[side][f];
-                    IkTask { link: l, point_in_link: dims.sole_centre, target_in_world: p, target_rotation: Some(r), position_weight: cfg.foot_weight, rotation_weight: cfg.foot_rotation_weight }
+                    let w = foot_weight_share[side][f];
+                    IkTask { link: l, point_in_link: dims.sole_centre, target_in_world: p, target_rotation: Some(r), position_weight: w * cfg.foot_weight, rotation_weight: w * cfg.foot_rotation_weight }
                 }
                 CorrespondenceKind::Orientation => {
                     IkTask { link: l, point_in_link: Vector3::zeros(), target_in_world: Vector3::zeros(), target_rotation: Some(targets.torso_rotation[f]), position_weight: 0.0, rotation_weight: cfg.torso_rotation_weight }
@@ -340,7 +378,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                     // elbow targets agree with each other and with the robot's reach
                     let arm = |sj: BodyJoint, ej: BodyJoint, wj: BodyJoint| -> Result<(Vector3<f64>, Vector3<f64>), RetargetError> {
                         let (sh, el, wr) = (require(human, f, sj)?, require(human, f, ej)?, require(human, f, wj)?);
-                        let base = scaled(sh) + arm_shift(f, sj);
+                        let base = robot_shoulder(sj);
                         let elbow = base + dims.upper_arm_m * (el - sh).try_normalize(1e-9).unwrap_or(-Vector3::z());
                         let wrist = elbow + dims.forearm_m * (wr - el).try_normalize(1e-9).unwrap_or(-Vector3::z());
                         Ok((elbow, wrist))
@@ -350,7 +388,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                         LeftWrist => arm(LeftShoulder, LeftElbow, LeftWrist)?.1,
                         RightElbow => arm(RightShoulder, RightElbow, RightWrist)?.0,
                         RightWrist => arm(RightShoulder, RightElbow, RightWrist)?.1,
-                        LeftShoulder | RightShoulder => scaled(p) + arm_shift(f, hj),
+                        LeftShoulder | RightShoulder => robot_shoulder(hj),
                         LeftHip | RightHip | LeftKnee | RightKnee => scaled(p) + leg_shift(f, hj),
                         _ => scaled(p),
                     };
@@ -358,6 +396,18 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                     IkTask { link: l, point_in_link: Vector3::zeros(), target_in_world: target, target_rotation: None, position_weight: w, rotation_weight: 0.0 }
                 }
             };
+            // fidelity is measured against the scaled human: a foot's own sole, not its plant
+            if task.position_weight > 0.0 {
+                let human_target = match kind {
+                    CorrespondenceKind::Foot => human_soles[if matches!(hj, LeftAnkle | LeftHeel | LeftToe) { 0 } else { 1 }][f],
+                    _ => task.target_in_world,
+                };
+                if f == 0 {
+                    measured.push(MeasuredPoint { link: task.link, point_in_link: task.point_in_link, human_target_in_world: Vec::with_capacity(n) });
+                }
+                measured[n_measured].human_target_in_world.push(human_target);
+                n_measured += 1;
+            }
             if stage == 1 { stage1.push(task) } else { stage2.push(task) }
         }
         let root_target = Isometry3::from_parts(Translation3::from(root_pos), root_rot);
@@ -573,6 +623,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         }
     }
     let human_sliding = crate::validate::MeanP95 { mean: crate::validate::mean(&hs), p95: crate::validate::percentile(&hs, 95.0) };
+    let fidelity = fidelity::measure(&FidelityInput { human, robot: &motion, model, scale: s, human_pelvis: &human_pelvis, root_target: &root_targets, points: &measured })?;
     let stats = RetargetStats {
         frames: n,
         scale: s,
@@ -600,6 +651,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         setup_s,
         per_frame_loop_s: loop_s,
         human_foot_sliding_mm_per_frame: human_sliding,
+        fidelity,
     };
     Ok(RetargetOutput { motion, stats })
 }
@@ -647,12 +699,6 @@ fn human_fast_frames(human: &HumanMotion, targets: &HumanTargets, cfg: &Retarget
         }
     }
     Ok(human_fast)
-}
-
-/// An angle in (−π, π] (rad).
-fn wrap_angle(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
 }
 
 /// Position error of each task at a state (m), after FK into `poses`.

@@ -64,6 +64,16 @@ pub struct MaxOnly {
     pub max: f64,
 }
 
+/// Peak acceleration of a link (g), from second differences of its origin × fps², and the
+/// frames above the verdict's limit.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct AccelerationPeak {
+    pub max: f64,
+    pub link: String,
+    pub frame: usize,
+    pub frames_over_limit: Vec<usize>,
+}
+
 /// One MuJoCo/rapier contact-state disagreement.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Disagreement {
@@ -93,11 +103,16 @@ pub struct TrackMetrics {
     pub self_collision_pairs: Vec<String>,
     pub self_collision_max_depth_mm: f64,
     pub jitter_m_per_s3: f64,
+    /// Continuity (needs no human reference): the pelvis's peak acceleration, and any link's.
+    pub pelvis_acceleration_g: AccelerationPeak,
+    pub link_acceleration_g: AccelerationPeak,
     pub tracking_error_mm: MeanMax,
     pub joint_rmse_rad: BTreeMap<String, f64>,
     pub tracking_success: TrackingSuccess,
     pub free_tracking_error_mm: MeanMax,
     pub assist_force_fraction_of_weight: MeanMax,
+    /// Frames where the assist force exceeds `max_assist_peak_fraction` of the weight.
+    pub assist_force_frames_over_peak_limit: Vec<usize>,
     pub assist_torque_fraction_of_weight_m: MeanMax,
     pub free_rollout_s: f64,
     pub free_rollout_fell: bool,

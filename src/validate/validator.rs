@@ -35,6 +35,8 @@ pub struct FailedCheck {
     pub metric: String,
     pub value: f64,
     pub limit: f64,
+    /// The frames over the limit, for the per-frame checks (empty for clip-wide figures).
+    pub frames: Vec<usize>,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -310,6 +312,12 @@ impl Validator {
             }
         }
 
+        // --- continuity: peak accelerations of the pelvis and of every link
+        let root_link = self.model.links.iter().position(|l| l.name == self.robot.model.root_link).unwrap_or(0);
+        let pelvis_acceleration_g = acceleration_peak(links, fps, &[root_link], cfg.max_pelvis_acceleration_g, &self.model);
+        let all_links: Vec<usize> = (0..self.model.links.len()).collect();
+        let link_acceleration_g = acceleration_peak(links, fps, &all_links, cfg.max_link_acceleration_g, &self.model);
+
         // --- rollouts
         let weight = assisted.mass_kg * G;
         let mm = |v: &[f64]| v.iter().map(|x| x * 1000.0).collect::<Vec<_>>();
@@ -369,11 +377,14 @@ impl Validator {
             self_collision_pairs: sc_pairs.into_iter().collect(),
             self_collision_max_depth_mm: sc_depth,
             jitter_m_per_s3: mean(&jit),
+            pelvis_acceleration_g,
+            link_acceleration_g,
             tracking_error_mm: MeanMax { mean: mean(&body_mm), max: max(&body_mm) },
             joint_rmse_rad: rmse,
             tracking_success: TrackingSuccess { phc, beyondmimic: bm },
             free_tracking_error_mm: MeanMax { mean: mean(&free_mm), max: max(&free_mm) },
             assist_force_fraction_of_weight: MeanMax { mean: mean(&force_frac), max: max(&force_frac) },
+            assist_force_frames_over_peak_limit: force_frac.iter().enumerate().filter(|(_, x)| **x > cfg.max_assist_peak_fraction).map(|(f, _)| f).collect(),
             assist_torque_fraction_of_weight_m: MeanMax { mean: mean(&torque_frac), max: max(&torque_frac) },
             free_rollout_s: free_s,
             free_rollout_fell: free.fell_at_frame.is_some(),
@@ -384,6 +395,27 @@ impl Validator {
             rapier_disagreements: disagreements,
         })
     }
+}
+
+/// The largest |p(t+1) − 2p(t) + p(t−1)|·fps²/g over the given links' origins, and the
+/// frames where any of them exceeds `limit_g`.
+fn acceleration_peak(links: &[Vec<Isometry3<f64>>], fps: f64, which: &[usize], limit_g: f64, model: &RobotModel) -> AccelerationPeak {
+    let mut peak = AccelerationPeak { max: 0.0, link: String::new(), frame: 0, frames_over_limit: Vec::new() };
+    for f in 1..links.len().saturating_sub(1) {
+        let mut over = false;
+        for &l in which {
+            let p = |k: usize| links[k][l].translation.vector;
+            let a = (p(f + 1) - 2.0 * p(f) + p(f - 1)).norm() * fps * fps / G;
+            over |= a > limit_g;
+            if a > peak.max {
+                peak = AccelerationPeak { max: a, link: model.links[l].name.clone(), frame: f, frames_over_limit: std::mem::take(&mut peak.frames_over_limit) };
+            }
+        }
+        if over {
+            peak.frames_over_limit.push(f);
+        }
+    }
+    peak
 }
 
 fn check_motion(motion: &RobotMotion, dof: usize) -> Result<(), ValidateError> {
@@ -407,11 +439,15 @@ fn check_motion(motion: &RobotMotion, dof: usize) -> Result<(), ValidateError> {
 /// Pass/fail against the configured thresholds (docs/metrics.md, "Verdict").
 pub fn verdict(m: &TrackMetrics, cfg: &ValidateSection) -> Verdict {
     let mut failed = Vec::new();
-    let mut check = |metric: &str, value: f64, limit: f64| {
+    let mut check_frames = |metric: &str, value: f64, limit: f64, frames: &[usize]| {
         if value > limit {
-            failed.push(FailedCheck { metric: metric.into(), value, limit });
+            failed.push(FailedCheck { metric: metric.into(), value, limit, frames: frames.to_vec() });
         }
     };
+    check_frames("pelvis_acceleration_g.max", m.pelvis_acceleration_g.max, cfg.max_pelvis_acceleration_g, &m.pelvis_acceleration_g.frames_over_limit);
+    check_frames("link_acceleration_g.max", m.link_acceleration_g.max, cfg.max_link_acceleration_g, &m.link_acceleration_g.frames_over_limit);
+    check_frames("assist_force_fraction_of_weight.max", m.assist_force_fraction_of_weight.max, cfg.max_assist_peak_fraction, &m.assist_force_frames_over_peak_limit);
+    let mut check = |metric: &str, value: f64, limit: f64| check_frames(metric, value, limit, &[]);
     check("foot_sliding_mm_per_frame.p95", m.foot_sliding_mm_per_frame.p95, cfg.max_sliding_p95_mm);
     check("penetration_mm.max", m.penetration_mm.max, cfg.max_penetration_mm);
     if let Some(g) = m.stance_ground_gap_mm.median {

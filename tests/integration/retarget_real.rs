@@ -201,11 +201,11 @@ fn retarget_writes_both_csv_layouts_and_refuses_bad_input_with_exit_2() {
         let text = std::fs::read_to_string(out.join("g1_motion.csv")).unwrap();
         assert_eq!(text.starts_with("frame,time_s"), header);
         // retarget.json's schema: its key paths against the golden list (the names of active
-        // collision pairs are data, not schema)
+        // collision pairs and of the correspondences' links are data, not schema)
         let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("retarget.json")).unwrap()).unwrap();
         let mut keys = Vec::new();
         crate::check_cli::key_paths(&stats, "", &mut keys);
-        keys.retain(|k| !k.starts_with("active_collision_constraints."));
+        keys.retain(|k| !["active_collision_constraints.", "fidelity.position_error_mm.", "fidelity.jerk_ratio_by_link."].iter().any(|p| k.starts_with(p)));
         keys.sort();
         let golden_path = crate::common::paths().root.join("tests/golden/retarget_json_keys.txt");
         let golden: Vec<String> = std::fs::read_to_string(&golden_path).unwrap().lines().filter(|l| !l.is_empty()).map(String::from).collect();
