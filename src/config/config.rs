@@ -42,6 +42,11 @@ pub struct RetargetSection {
     pub min_contact_frames: usize,
     /// Frames over which a planted foot's target blends into the human's swing (default 4).
     pub plant_blend_frames: usize,
+    /// A contact whose human foot turns by at least this is a pivot: the plant turns with the
+    /// human's heading about the foot point that moves least, instead of holding one heading
+    /// (rad; default 0.26 = 15°: a walking stance turns < 5°, and a 90° pivot held at its mean
+    /// heading left the hip 45° twisted and the pelvis 2 cm low).
+    pub plant_pivot_min_turn_rad: f64,
     /// Task weights (position 1/m², orientation 1/rad²): feet (default 1000, 10: a planted foot
     /// must win every conflict, or it drags) …
     pub foot_weight: f64,
@@ -136,6 +141,7 @@ impl Default for RetargetSection {
             contact_speed_m_per_s: 0.4,
             min_contact_frames: 3,
             plant_blend_frames: 4,
+            plant_pivot_min_turn_rad: 0.26,
             foot_weight: 1000.0,
             foot_rotation_weight: 10.0,
             swing_foot_weight: 20.0,

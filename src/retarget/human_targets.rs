@@ -18,6 +18,9 @@ pub struct HumanFoot {
     /// Mid-point of heel and toe (world, m).
     pub sole_mid: Vec<Vector3<f64>>,
     pub rotation: Vec<UnitQuaternion<f64>>,
+    /// Heading of the heel → toe line (rad): the foot's own, where `rotation` may fall back on the
+    /// pelvis heading (a planted foot's heel and toe are both down, so the line is horizontal).
+    pub sole_heading: Vec<f64>,
     /// Contact intervals [start, end] inclusive.
     pub contacts: Vec<(usize, usize)>,
     pub in_contact: Vec<bool>,
@@ -120,6 +123,7 @@ impl HumanTargets {
         let mut speed = [vec![0.0; n], vec![0.0; n]];
         let mut mids = [Vec::with_capacity(n), Vec::with_capacity(n)];
         let mut rots = [Vec::with_capacity(n), Vec::with_capacity(n)];
+        let mut headings = [Vec::with_capacity(n), Vec::with_capacity(n)];
         // the foot's heading: the horizontal ankle→toe direction where it is meaningful (most of
         // the bone's length horizontal, near the pelvis heading), else the pelvis heading; a
         // pointed swing foot or a rig whose toe sits below the ankle (Bandai Namco's) has none
@@ -149,6 +153,7 @@ impl HumanTargets {
                 let base = frame_x_up(pelvis_fwd);
                 let own = frame_x_up(t - h);
                 rots[s].push(base.try_slerp(&own, w, 1e-9).unwrap_or(base));
+                headings[s].push((t.y - h.y).atan2(t.x - h.x));
             }
         }
         // floor level: first guess the 5th percentile of the lower sole joint, then the median of
@@ -172,7 +177,7 @@ impl HumanTargets {
             for (a, b) in &contacts {
                 in_contact[*a..=*b].iter_mut().for_each(|v| *v = true);
             }
-            HumanFoot { sole_mid: std::mem::take(&mut mids[s]), rotation: std::mem::take(&mut rots[s]), contacts, in_contact }
+            HumanFoot { sole_mid: std::mem::take(&mut mids[s]), rotation: std::mem::take(&mut rots[s]), sole_heading: std::mem::take(&mut headings[s]), contacts, in_contact }
         });
         Ok(Self { n_frames: n, fps: m.fps, floor_z, pelvis_rotation, torso_rotation, feet })
     }

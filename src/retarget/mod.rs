@@ -4,6 +4,7 @@
 //! (`retargeter.rs`).
 
 mod collision_proxy;
+mod contact_plan;
 mod fidelity;
 mod hull_cache;
 mod human_targets;
@@ -16,6 +17,7 @@ mod stage1_hold;
 mod tree_cholesky;
 
 pub use collision_proxy::LinkCapsule;
+pub use contact_plan::{FootPlan, pivot_point};
 pub use fidelity::{AccelerationPeak, ErrorStats, Fidelity, RootJumps, accelerations_g, path_scale, root_jumps};
 pub use hull_cache::HullCache;
 pub use human_targets::{HumanFoot, HumanTargets};

@@ -22,6 +22,7 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
+use super::contact_plan::FootPlan;
 use super::fidelity::{self, Fidelity, FidelityInput, MeasuredPoint};
 use super::human_targets::{HumanTargets, require};
 use super::{HeldPoint, IkSolver, IkState, IkTask, RetargetError, SelfCollisionModel, Stage1Hold};
@@ -44,6 +45,8 @@ pub struct RetargetStats {
     pub arm_scale: f64,
     pub human_floor_z_m: f64,
     pub contact_frames: [usize; 2],
+    /// Contacts whose plant pivots with the human foot: (foot, first frame, turn in rad).
+    pub pivot_contacts: Vec<(String, usize, f64)>,
     /// Largest stage-1 position-task error increase caused by stage 2 (m), and frames over the tolerance.
     pub stage1_drift_max_m: f64,
     pub stage1_drift_frames: usize,
@@ -163,12 +166,6 @@ fn bone(m: &HumanMotion, a: BodyJoint, b: BodyJoint) -> Result<f64, RetargetErro
     Ok(median(&mut v).unwrap_or(0.0))
 }
 
-/// Smallest yaw-only rotation of `q` (its heading).
-fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
-    let x = q * Vector3::x();
-    x.y.atan2(x.x)
-}
-
 pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &RetargetSection) -> Result<RetargetOutput, RetargetError> {
     use BodyJoint::*;
     let t0 = Instant::now();
@@ -209,80 +206,18 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
     let side_sign = |j: BodyJoint| if j.name().starts_with("left") { 1.0 } else { -1.0 };
     let leg_shift = |f: usize, j: BodyJoint| side_sign(j) * hip_shift * left_axis(&targets.pelvis_rotation[f]);
 
-    // ---- planted feet: per contact interval, median sole xy and mean heading
-    let b = cfg.plant_blend_frames;
-    let mut foot_targets: [Vec<(Vector3<f64>, UnitQuaternion<f64>)>; 2] = [Vec::new(), Vec::new()];
-    // the scaled human's own sole centres, before planting (what fidelity is measured against)
+    // ---- the contact plan: each foot's target and weight per frame
     let mut human_soles: [Vec<Vector3<f64>>; 2] = [Vec::new(), Vec::new()];
-    for side in 0..2 {
+    let plans: [FootPlan; 2] = [0, 1].map(|side| {
         let foot = &targets.feet[side];
         let ankle = if side == 0 { LeftAnkle } else { RightAnkle };
-        let mut tgt: Vec<(Vector3<f64>, UnitQuaternion<f64>)> = (0..n).map(|f| (scaled(foot.sole_mid[f]) + leg_shift(f, ankle), foot.rotation[f])).collect();
-        human_soles[side] = tgt.iter().map(|t| t.0).collect();
-        // next to a contact the target is the plant blended into the human's own by a smooth
-        // weight w (smootherstep, 1 at the contact, 0 after plant_blend_frames): position,
-        // heading, tilt and swing clearance together, so the foot leaves and reaches its plant
-        // at rest (zero velocity and acceleration at the contact's edge): it lifts before it
-        // moves and stops before it lands
-        let mut blend: Vec<Option<(Vector3<f64>, UnitQuaternion<f64>, f64)>> = vec![None; n]; // (plant, its rotation, w)
-        for &(a, e) in &foot.contacts {
-            let mut xs: Vec<f64> = (a..=e).map(|f| tgt[f].0.x).collect();
-            let mut ys: Vec<f64> = (a..=e).map(|f| tgt[f].0.y).collect();
-            let (sx, sy) = (
-                (a..=e).map(|f| yaw_of(&tgt[f].1).sin()).sum::<f64>(),
-                (a..=e).map(|f| yaw_of(&tgt[f].1).cos()).sum::<f64>(),
-            );
-            let plant = Vector3::new(median(&mut xs).unwrap(), median(&mut ys).unwrap(), 0.0);
-            let plant_rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), sx.atan2(sy));
-            for f in a..=e {
-                tgt[f] = (plant, plant_rotation);
-            }
-            for k in 1..=b {
-                let u = 1.0 - k as f64 / (b + 1) as f64;
-                let w = u * u * u * (u * (6.0 * u - 15.0) + 10.0);
-                for f in [a.checked_sub(k), Some(e + k).filter(|x| *x < n)].into_iter().flatten() {
-                    if !foot.in_contact[f] && blend[f].is_none_or(|o| o.2 < w) {
-                        blend[f] = Some((plant, plant_rotation, w));
-                    }
-                }
-            }
-        }
-        for f in 0..n {
-            let mut near_plant = if foot.in_contact[f] { 1.0 } else { 0.0 };
-            if let Some((plant, plant_rotation, w)) = blend[f] {
-                // the height lets go sooner (w²) than the position and rotation (2w − w²), both
-                // as smooth as w at either end: the first swing frame is off the floor while the
-                // foot has hardly moved over it
-                let (w_up, w_flat) = (w * w, w * (2.0 - w));
-                let p = tgt[f].0.lerp(&plant, w_flat);
-                tgt[f].0 = Vector3::new(p.x, p.y, (1.0 - w_up) * tgt[f].0.z);
-                // the short way round: headings near ±π must not blend through a full turn
-                tgt[f].1 = tgt[f].1.try_slerp(&plant_rotation, w_flat, 1e-9).unwrap_or(plant_rotation);
-                near_plant = w_up;
-            }
-            // no sole point under the floor at the target orientation, and a swing foot clears
-            // the floor by `swing_clearance_m` (a foot grazing the floor while moving would
-            // slide), reached over the same blend
-            let mirror = if side == 0 { 1.0 } else { -1.0 };
-            let lowest = dims.sole_points.iter().map(|p| (tgt[f].1 * Vector3::new(p.x, mirror * p.y, p.z)).z).fold(f64::INFINITY, f64::min);
-            let clearance = (1.0 - near_plant) * cfg.swing_clearance_m;
-            tgt[f].0.z = tgt[f].0.z.max(clearance - lowest);
-        }
-        foot_targets[side] = tgt;
-    }
-
-    // each foot's weight share per frame: 1 in contact, swing_foot_weight / foot_weight in the
-    // swing, log-linear with a smooth step over plant_blend_frames on each side of a contact
-    let foot_weight_share: [Vec<f64>; 2] = [0, 1].map(|side| {
-        let contact = &targets.feet[side].in_contact;
-        let ratio = (cfg.swing_foot_weight / cfg.foot_weight).clamp(1e-9, 1.0);
-        (0..n)
-            .map(|f| {
-                let d = (0..n).filter(|k| contact[*k]).map(|k| k.abs_diff(f)).min().unwrap_or(usize::MAX);
-                let t = (1.0 - d as f64 / (b + 1) as f64).clamp(0.0, 1.0);
-                ratio.powf(1.0 - t * t * (3.0 - 2.0 * t))
-            })
-            .collect()
+        let human_foot: Vec<(Vector3<f64>, UnitQuaternion<f64>)> = (0..n).map(|f| (scaled(foot.sole_mid[f]) + leg_shift(f, ankle), foot.rotation[f])).collect();
+        // the scaled human's own sole centres, before planting (what fidelity is measured against)
+        human_soles[side] = human_foot.iter().map(|t| t.0).collect();
+        // the right sole mirrors the left
+        let mirror = if side == 0 { 1.0 } else { -1.0 };
+        let soles: Vec<Vector3<f64>> = dims.sole_points.iter().map(|p| Vector3::new(p.x, mirror * p.y, p.z)).collect();
+        FootPlan::build(human_foot, foot, &soles, cfg)
     });
 
     // ---- tasks per frame
@@ -364,8 +299,8 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
                 CorrespondenceKind::Root => IkTask { link: l, point_in_link: Vector3::zeros(), target_in_world: root_pos, target_rotation: Some(root_rot), position_weight: cfg.root_weight, rotation_weight: cfg.root_rotation_weight },
                 CorrespondenceKind::Foot => {
                     let side = if matches!(hj, LeftAnkle | LeftHeel | LeftToe) { 0 } else { 1 };
-                    let (p, r) = foot_targets[side][f];
-                    let w = foot_weight_share[side][f];
+                    let (p, r) = plans[side].target[f];
+                    let w = plans[side].weight_share[f];
                     IkTask { link: l, point_in_link: dims.sole_centre, target_in_world: p, target_rotation: Some(r), position_weight: w * cfg.foot_weight, rotation_weight: w * cfg.foot_rotation_weight }
                 }
                 CorrespondenceKind::Orientation => {
@@ -630,6 +565,7 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         arm_scale: s_arm,
         human_floor_z_m: floor,
         contact_frames: [0, 1].map(|i| targets.feet[i].in_contact.iter().filter(|c| **c).count()),
+        pivot_contacts: (0..2).flat_map(|i| plans[i].pivots.iter().map(move |(f, t)| (if i == 0 { "left" } else { "right" }.to_string(), *f, *t))).collect(),
         stage1_drift_max_m: drift_max,
         stage1_drift_frames: drift_frames,
         stage1_drift_max_by_task_m: drift_by_task,

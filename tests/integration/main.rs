@@ -12,3 +12,4 @@ mod validate_known;
 mod check_cli;
 mod retarget_ik;
 mod retarget_real;
+mod retarget_continuity;

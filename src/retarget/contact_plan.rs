@@ -1,0 +1,199 @@
+//! The contact plan: where each robot foot goes in every frame, and how much its task weighs.
+//!
+//! In a contact the foot is planted flat: held at one pose (median position, mean heading), or,
+//! when the human foot turns by more than `plant_pivot_min_turn_rad` (a pivot), turned with it
+//! about the foot point that moves least. Next to a contact the plant blends into the human's
+//! foot; a swing foot weighs `swing_foot_weight`, a planted one `foot_weight`.
+
+use nalgebra::{Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
+
+use crate::config::RetargetSection;
+
+use super::HumanFoot;
+
+/// One foot's plan: its target per frame (sole centre in the world, foot rotation), and the share
+/// of `foot_weight` its task carries.
+#[derive(Debug, Clone)]
+pub struct FootPlan {
+    pub target: Vec<(Vector3<f64>, UnitQuaternion<f64>)>,
+    pub weight_share: Vec<f64>,
+    /// Contacts (by first frame) whose plant pivots, and the turn it follows (rad).
+    pub pivots: Vec<(usize, f64)>,
+}
+
+/// Smootherstep: 0 → 1 with zero first and second derivatives at both ends.
+fn smootherstep(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    u * u * u * (u * (6.0 * u - 15.0) + 10.0)
+}
+
+/// Heading of a rotation: the yaw of its x axis (rad).
+pub fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
+    let x = q * Vector3::x();
+    x.y.atan2(x.x)
+}
+
+fn yaw_rotation(yaw: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+}
+
+/// Headings unwrapped to a continuous sequence (rad).
+fn unwrapped(headings: &[f64]) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::with_capacity(headings.len());
+    for &y in headings {
+        out.push(match out.last() {
+            Some(prev) => prev + (y - prev + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI,
+            None => y,
+        });
+    }
+    out
+}
+
+/// The foot point c (in the foot's heading frame, xy) that moves least while the foot's
+/// origin o_f turns by ψ_f: least squares of o_f + R(ψ_f)·c − m = 0 over the frames, for c and
+/// the fixed world point m. `None` when the turn leaves it undetermined.
+pub fn pivot_point(origins: &[Vector2<f64>], yaws: &[f64]) -> Option<(Vector2<f64>, Vector2<f64>)> {
+    let mut ata = Matrix4::<f64>::zeros();
+    let mut atb = Vector4::<f64>::zeros();
+    for (o, &y) in origins.iter().zip(yaws) {
+        let (s, c) = y.sin_cos();
+        // rows [R, −I]·[c; m] = −o
+        let rows = [[c, -s, -1.0, 0.0], [s, c, 0.0, -1.0]];
+        for (r, rhs) in rows.iter().zip([-o.x, -o.y]) {
+            let v = Vector4::from_row_slice(r);
+            ata += v * v.transpose();
+            atb += v * rhs;
+        }
+    }
+    let x = ata.cholesky()?.solve(&atb);
+    x.iter().all(|v| v.is_finite()).then(|| (Vector2::new(x[0], x[1]), Vector2::new(x[2], x[3])))
+}
+
+/// The plant of one contact [a, e], per frame: flat at z = 0.
+fn plant(human: &[(Vector3<f64>, UnitQuaternion<f64>)], sole_heading: &[f64], a: usize, e: usize, sole_extent: (Vector2<f64>, Vector2<f64>), cfg: &RetargetSection) -> (Vec<(Vector3<f64>, UnitQuaternion<f64>)>, Option<f64>) {
+    let span = &human[a..=e];
+    let yaws = unwrapped(&sole_heading[a..=e]);
+    let turn = yaws.iter().copied().fold(f64::NEG_INFINITY, f64::max) - yaws.iter().copied().fold(f64::INFINITY, f64::min);
+    if turn >= cfg.plant_pivot_min_turn_rad {
+        let origins: Vec<Vector2<f64>> = span.iter().map(|(p, _)| p.xy()).collect();
+        if let Some((c, m)) = pivot_point(&origins, &yaws) {
+            // the robot turns about a point of its own sole
+            let c = Vector2::new(c.x.clamp(sole_extent.0.x, sole_extent.1.x), c.y.clamp(sole_extent.0.y, sole_extent.1.y));
+            let poses = yaws
+                .iter()
+                .map(|&y| {
+                    let r = yaw_rotation(y);
+                    let p = m - (r * Vector3::new(c.x, c.y, 0.0)).xy();
+                    (Vector3::new(p.x, p.y, 0.0), r)
+                })
+                .collect();
+            return (poses, Some(turn));
+        }
+    }
+    let mut xs: Vec<f64> = span.iter().map(|(p, _)| p.x).collect();
+    let mut ys: Vec<f64> = span.iter().map(|(p, _)| p.y).collect();
+    let (sx, sy) = span.iter().fold((0.0, 0.0), |(s, c), (_, r)| (s + yaw_of(r).sin(), c + yaw_of(r).cos()));
+    let _ = yaws;
+    let at = Vector3::new(crate::body::median(&mut xs).unwrap_or(0.0), crate::body::median(&mut ys).unwrap_or(0.0), 0.0);
+    (vec![(at, yaw_rotation(sx.atan2(sy))); e - a + 1], None)
+}
+
+impl FootPlan {
+    /// Plans one foot from the scaled human foot (sole-centre targets and rotations per frame),
+    /// its contacts, and the robot's sole points relative to the sole centre (this foot's side).
+    pub fn build(human: Vec<(Vector3<f64>, UnitQuaternion<f64>)>, foot: &HumanFoot, sole_points: &[Vector3<f64>], cfg: &RetargetSection) -> Self {
+        let n = human.len();
+        let b = cfg.plant_blend_frames;
+        let lo = sole_points.iter().fold(Vector2::repeat(f64::INFINITY), |a, p| a.inf(&p.xy()));
+        let hi = sole_points.iter().fold(Vector2::repeat(f64::NEG_INFINITY), |a, p| a.sup(&p.xy()));
+        let mut target = human.clone();
+        let mut pivots = Vec::new();
+        // next to a contact the target is the plant's edge pose blended into the human's own by
+        // a smooth weight w (1 at the contact, 0 after plant_blend_frames): position, heading,
+        // tilt and clearance together, so the foot leaves and reaches its plant at rest
+        let mut blend: Vec<Option<(Vector3<f64>, UnitQuaternion<f64>, f64)>> = vec![None; n];
+        for &(a, e) in &foot.contacts {
+            let (poses, turn) = plant(&human, &foot.sole_heading, a, e, (lo, hi), cfg);
+            if let Some(t) = turn {
+                pivots.push((a, t));
+            }
+            target[a..=e].copy_from_slice(&poses);
+            for k in 1..=b {
+                let w = smootherstep(1.0 - k as f64 / (b + 1) as f64);
+                for (f, edge) in [(a.checked_sub(k), poses[0]), (Some(e + k).filter(|x| *x < n), poses[e - a])] {
+                    let Some(f) = f else { continue };
+                    if !foot.in_contact[f] && blend[f].is_none_or(|o| o.2 < w) {
+                        blend[f] = Some((edge.0, edge.1, w));
+                    }
+                }
+            }
+        }
+        for f in 0..n {
+            let mut near_plant = if foot.in_contact[f] { 1.0 } else { 0.0 };
+            if let Some((at, rotation, w)) = blend[f] {
+                // the height lets go sooner (w²) than the position and rotation (2w − w²), both
+                // as smooth as w at either end: the first swing frame is off the floor while the
+                // foot has hardly moved over it (it lifts before it moves, stops before it lands)
+                let (w_up, w_flat) = (w * w, w * (2.0 - w));
+                let p = target[f].0.lerp(&at, w_flat);
+                target[f].0 = Vector3::new(p.x, p.y, (1.0 - w_up) * target[f].0.z);
+                // the short way round: headings near ±π must not blend through a full turn
+                target[f].1 = target[f].1.try_slerp(&rotation, w_flat, 1e-9).unwrap_or(rotation);
+                near_plant = w_up;
+            }
+            // no sole point under the floor at the target orientation, and a swing foot clears
+            // the floor by `swing_clearance_m` (a foot grazing the floor while moving would
+            // slide), reached over the same blend
+            let lowest = sole_points.iter().map(|p| (target[f].1 * p).z).fold(f64::INFINITY, f64::min);
+            let clearance = (1.0 - near_plant) * cfg.swing_clearance_m;
+            target[f].0.z = target[f].0.z.max(clearance - lowest);
+        }
+        // the weight share: 1 in contact, swing_foot_weight / foot_weight in the swing,
+        // log-linear over a smooth step of plant_blend_frames on each side of a contact
+        let ratio = (cfg.swing_foot_weight / cfg.foot_weight).clamp(1e-9, 1.0);
+        let mut to_contact = vec![usize::MAX; n];
+        let mut last = None;
+        for f in 0..n {
+            last = if foot.in_contact[f] { Some(f) } else { last };
+            if let Some(c) = last {
+                to_contact[f] = f - c;
+            }
+        }
+        last = None;
+        for f in (0..n).rev() {
+            last = if foot.in_contact[f] { Some(f) } else { last };
+            if let Some(c) = last {
+                to_contact[f] = to_contact[f].min(c - f);
+            }
+        }
+        let weight_share = to_contact
+            .iter()
+            .map(|&d| {
+                let t = (1.0 - d as f64 / (b + 1) as f64).clamp(0.0, 1.0);
+                ratio.powf(1.0 - t * t * (3.0 - 2.0 * t))
+            })
+            .collect();
+        Self { target, weight_share, pivots }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pivot_point_of_a_turning_foot_is_recovered() {
+        // a foot turning 90° about its point c = (0.08, −0.02) held at m = (1, 2)
+        let (c, m) = (Vector2::new(0.08, -0.02), Vector2::new(1.0, 2.0));
+        let yaws: Vec<f64> = (0..20).map(|k| 0.3 + k as f64 * std::f64::consts::FRAC_PI_2 / 19.0).collect();
+        let origins: Vec<Vector2<f64>> = yaws.iter().map(|&y| m - nalgebra::Rotation2::new(y) * c).collect();
+        let (c_fit, m_fit) = pivot_point(&origins, &yaws).unwrap();
+        assert!((c_fit - c).norm() < 1e-9 && (m_fit - m).norm() < 1e-9, "{c_fit} {m_fit}");
+    }
+
+    #[test]
+    fn unwrapped_headings_cross_pi_without_a_turn() {
+        let y = unwrapped(&[3.0, 3.1, -3.1, -3.0]);
+        assert!((y[3] - y[0] - (std::f64::consts::TAU - 6.0)).abs() < 1e-9, "{y:?}");
+    }
+}
