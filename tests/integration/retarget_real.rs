@@ -300,3 +300,32 @@ fn stage_two_keeps_stage_one_hands_and_feet_where_collisions_push_them() {
     assert!(held.stage1_drift_max_m <= tau + 1e-4 && held.stage1_drift_frames == 0);
     assert!(held.proxy_collision_frames.is_empty());
 }
+
+/// Retargets the Bandai kick with `sets` and checks it: (check's exit code, report.json).
+fn kick_checked(dir: &std::path::Path, sets: &[&str]) -> (Option<i32>, serde_json::Value) {
+    let bin = env!("CARGO_BIN_EXE_mimic");
+    let mut args = vec!["retarget".to_string(), bandai("dataset-1_kick_normal_001.bvh").to_string_lossy().into_owned(), "--out".into(), dir.to_string_lossy().into_owned()];
+    for s in sets {
+        args.extend(["--set".to_string(), s.to_string()]);
+    }
+    let o = std::process::Command::new(bin).args(&args).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = std::process::Command::new(bin).arg("check").arg(dir.join("g1_motion.csv")).arg("--out").arg(dir).output().unwrap();
+    let report = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    (o.status.code(), report)
+}
+
+#[test]
+fn check_fails_the_kick_retargeted_the_old_way_and_passes_it_now() {
+    let dir = tempfile::tempdir().unwrap();
+    // the old weights: a swing foot as heavy as a planted one, the root light (the kicking foot
+    // dragged the pelvis 37 cm off its target, which snapped back in one frame)
+    let (code, report) = kick_checked(&dir.path().join("old"), &["retarget.swing_foot_weight=1000", "retarget.root_weight=10"]);
+    let failed: Vec<String> = report["tracks"][0]["verdict"]["failed"].as_array().unwrap().iter().map(|c| c["metric"].as_str().unwrap().to_string()).collect();
+    println!("old weights: check exit {code:?}, failed {failed:?}");
+    assert_eq!(code, Some(1));
+    assert!(failed.contains(&"pelvis_acceleration_g.max".to_string()), "{failed:?}");
+    let (code, report) = kick_checked(&dir.path().join("new"), &[]);
+    println!("defaults: check exit {code:?}, pelvis acceleration max {} g", report["tracks"][0]["metrics"]["pelvis_acceleration_g"]["max"]);
+    assert_eq!(code, Some(0), "{}", report["tracks"][0]["verdict"]);
+}

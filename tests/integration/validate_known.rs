@@ -154,3 +154,43 @@ fn a_tilted_pose_is_placed_by_both_engines_alike() {
     assert!(x.rapier_contact_agreement >= 0.99, "{} {:?}", x.rapier_contact_agreement, x.rapier_disagreements);
     assert!(x.rapier_depth_diff_mm.max < 0.05, "{}", x.rapier_depth_diff_mm.max);
 }
+
+/// The verdict's continuity checks (accelerations and peak assist) among those failed.
+fn continuity_failures(r: &TrackReport) -> Vec<&mimic::validate::FailedCheck> {
+    r.verdict.failed.iter().filter(|c| c.metric.contains("acceleration") || c.metric == "assist_force_fraction_of_weight.max").collect()
+}
+
+#[test]
+fn a_40cm_root_teleport_fails_the_continuity_gate_in_its_two_frames() {
+    let mut m = standing(90);
+    for f in 45..90 {
+        m.root_in_world[f] += Vector3::new(0.4, 0.0, 0.0);
+    }
+    let r = run(&m);
+    // a 0.4 m step has second differences 0.4 m at frames 44 and 45: 0.4·fps²/g
+    let expected = 0.4 * 900.0 / 9.81;
+    let p = &r.metrics.pelvis_acceleration_g;
+    assert!((p.max - expected).abs() < 1e-6, "{} vs {expected}", p.max);
+    assert_eq!(p.frames_over_limit, vec![44, 45]);
+    let failed = continuity_failures(&r);
+    let pelvis = failed.iter().find(|c| c.metric == "pelvis_acceleration_g.max").expect("the pelvis check fails");
+    assert_eq!(pelvis.frames, vec![44, 45]);
+    assert!(failed.iter().any(|c| c.metric == "link_acceleration_g.max" && c.frames == vec![44, 45]), "{failed:?}");
+    assert!(!r.verdict.pass);
+}
+
+#[test]
+fn a_smooth_fast_sway_passes_the_continuity_gate() {
+    // the whole robot sways ±10 cm sideways at 2.2 Hz: peak acceleration 2 g, smooth
+    let mut m = standing(90);
+    let (a, w) = (0.1, (2.0f64 * 9.81 / 0.1).sqrt());
+    for f in 0..90 {
+        m.root_in_world[f].y += a * (w * f as f64 / 30.0).sin();
+    }
+    let r = run(&m);
+    // the second difference of a·sin(ωt) peaks at 2a(1 − cos ω·dt)·fps²
+    let expected = 2.0 * a * (1.0 - (w / 30.0).cos()) * 900.0 / 9.81;
+    let p = &r.metrics.pelvis_acceleration_g;
+    assert!((p.max - expected).abs() < 0.02 * expected, "{} vs {expected}", p.max);
+    assert!(continuity_failures(&r).is_empty(), "{:?}", r.verdict.failed);
+}
