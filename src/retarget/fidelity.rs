@@ -72,6 +72,10 @@ pub struct Fidelity {
     /// Per correspondence: mean jerk of the link point / mean jerk of its scaled human target
     /// (which of them carries the jerk).
     pub jerk_ratio_by_link: BTreeMap<String, f64>,
+    /// The same pooled over the correspondences: Σ link-point jerk / Σ target jerk. Unlike
+    /// `jerk_ratio` it compares like with like (the G1 has six links per hand, the human one
+    /// wrist, and the extremities carry the most jerk).
+    pub jerk_ratio_matched: f64,
 }
 
 /// One correspondence to measure: a point on a robot link and its human target per frame.
@@ -102,10 +106,14 @@ pub fn measure(input: &FidelityInput) -> Result<Fidelity, RetargetError> {
     let links: Vec<Vec<nalgebra::Isometry3<f64>>> = (0..n).map(|f| input.model.forward_kinematics(&input.robot.world_from_root(f), &input.robot.q[f])).collect::<Result<_, _>>()?;
     let mut position_error_mm = BTreeMap::new();
     let mut jerk_ratio_by_link = BTreeMap::new();
+    let (mut robot_jerk_sum, mut target_jerk_sum) = (0.0, 0.0);
     for p in input.points {
         let at: Vec<Vector3<f64>> = (0..n).map(|f| (links[f][p.link] * Point3::from(p.point_in_link)).coords).collect();
         let target_jerk = mean_jerk(std::slice::from_ref(&p.human_target_in_world), fps);
-        jerk_ratio_by_link.insert(input.model.links[p.link].name.clone(), mean_jerk(&[at], fps) / target_jerk);
+        let robot_jerk = mean_jerk(&[at], fps);
+        robot_jerk_sum += robot_jerk;
+        target_jerk_sum += target_jerk;
+        jerk_ratio_by_link.insert(input.model.links[p.link].name.clone(), robot_jerk / target_jerk);
         let e: Vec<f64> = (0..n).map(|f| ((links[f][p.link] * Point3::from(p.point_in_link)).coords - p.human_target_in_world[f]).norm() * 1000.0).collect();
         position_error_mm.insert(input.model.links[p.link].name.clone(), error_stats(&e));
     }
@@ -134,6 +142,7 @@ pub fn measure(input: &FidelityInput) -> Result<Fidelity, RetargetError> {
         pelvis_acceleration: AccelerationPeak { robot_max_g, robot_max_frame, human_max_g, human_max_frame },
         link_acceleration: AccelerationPeak { robot_max_g: robot_link_g, robot_max_frame: robot_link_frame, human_max_g: human_link_g, human_max_frame: human_link_frame },
         jerk_ratio_by_link,
+        jerk_ratio_matched: robot_jerk_sum / target_jerk_sum,
         jerk_ratio: if human_jerk > 0.0 { mean_jerk(&robot_links, fps) / (s * human_jerk) } else { f64::NAN },
     })
 }

@@ -6,14 +6,17 @@
 mod collision_proxy;
 mod contact_plan;
 mod fidelity;
+mod frame_solver;
 mod hull_cache;
 mod human_targets;
 mod ik_solver;
 mod link_hull;
 mod retarget_error;
 mod retargeter;
+mod robot_dims;
 mod self_collision;
 mod stage1_hold;
+mod task_plan;
 mod tree_cholesky;
 
 pub use collision_proxy::LinkCapsule;

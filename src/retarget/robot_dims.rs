@@ -1,0 +1,63 @@
+//! Robot geometry the mapping needs, measured by FK at the zero pose: leg and arm lengths, the
+//! hip and shoulder placement, and the sole (its centre and points).
+
+use nalgebra::{Isometry3, Vector3};
+
+use super::RetargetError;
+use crate::robot::{CollisionMeshes, RobotConfig, RobotModel};
+
+/// Robot geometry the mapping needs, from FK at the zero pose.
+pub struct RobotDims {
+    pub leg_m: f64,
+    pub arm_m: f64,
+    pub upper_arm_m: f64,
+    pub forearm_m: f64,
+    /// Pelvis origin relative to the hip centre, in the pelvis frame.
+    pub pelvis_from_hip_centre: Vector3<f64>,
+    /// Sole centre in the foot link frame, and the sole points relative to it.
+    pub sole_centre: Vector3<f64>,
+    pub sole_points: Vec<Vector3<f64>>,
+    /// Half the hip-centre distance (m).
+    pub half_hip_m: f64,
+    /// The torso link's origin (the waist pivot) in the pelvis frame, and each shoulder (left,
+    /// right) in the torso frame, at the zero pose: the arms hang from the robot's own shoulders.
+    pub torso_in_pelvis: Vector3<f64>,
+    pub shoulder_in_torso: [Vector3<f64>; 2],
+}
+
+impl RobotDims {
+    pub fn measure(model: &RobotModel, robot: &RobotConfig, meshes: &CollisionMeshes) -> Result<Self, RetargetError> {
+        let poses = model.forward_kinematics(&Isometry3::identity(), &vec![0.0; model.dof()])?;
+        let at = |name: &str| -> Result<Vector3<f64>, RetargetError> { Ok(poses[model.link_id(name)?].translation.vector) };
+        let foot = robot.feet.first().ok_or(RetargetError::Input { reason: "robot.toml has no feet".into() })?;
+        // the sole: the foot mesh's vertices within 5 mm of its bottom and the sphere bottoms; the
+        // sole centre is the spheres' mean at the lowest height of either
+        let n = foot.sole_spheres.len() as f64;
+        let mut centre = foot.sole_spheres.iter().fold(Vector3::zeros(), |a, s| a + Vector3::from(s.center_in_foot)) / n;
+        let mesh = meshes.vertices(&foot.body)?;
+        let mut sole: Vec<Vector3<f64>> = foot.sole_spheres.iter().map(|s| Vector3::new(s.center_in_foot[0], s.center_in_foot[1], s.center_in_foot[2] - s.radius_m)).collect();
+        let mesh_low = mesh.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
+        sole.extend(mesh.iter().filter(|v| v.z < mesh_low + 0.005).copied());
+        centre.z = sole.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
+        let sole_points: Vec<Vector3<f64>> = sole.iter().map(|v| v - centre).collect();
+        let hip = at("left_hip_roll_link")?;
+        let knee = at("left_knee_link")?;
+        let ankle = at("left_ankle_roll_link")?;
+        let hip_r = at("right_hip_roll_link")?;
+        let shoulder = at("left_shoulder_roll_link")?;
+        let elbow = at("left_elbow_link")?;
+        let wrist = at("left_wrist_yaw_link")?;
+        Ok(RobotDims {
+            leg_m: (hip - knee).norm() + (knee - ankle).norm() - centre.z,
+            arm_m: (shoulder - elbow).norm() + (elbow - wrist).norm(),
+            upper_arm_m: (shoulder - elbow).norm(),
+            forearm_m: (elbow - wrist).norm(),
+            pelvis_from_hip_centre: -(hip + hip_r) / 2.0,
+            sole_centre: centre,
+            sole_points,
+            half_hip_m: (hip - hip_r).norm() / 2.0,
+            torso_in_pelvis: at("torso_link")?,
+            shoulder_in_torso: [shoulder - at("torso_link")?, at("right_shoulder_roll_link")? - at("torso_link")?],
+        })
+    }
+}
