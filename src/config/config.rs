@@ -127,6 +127,14 @@ pub struct RetargetSection {
     /// they only screen pairs before the exact hull query, and more capsules cost more segment
     /// tests than the hull queries they save).
     pub capsules_per_link: usize,
+    /// Passes of the (x_{t−1} + 2x_t + x_{t+1})/4 filter over the solved trajectory, the feet
+    /// then put back on their plan (default 1; 0 turns smoothing off).
+    pub smoothing_passes: usize,
+    /// The first frame is solved this many more times, each from its own last answer, before
+    /// the clip runs (default 2: as if the clip began with the human holding its first pose;
+    /// from the standing pose alone the first frames carried a start-up transient, and the
+    /// 31-frame walk-back's matched jerk ratio fell from 1.85 to 1.37).
+    pub first_frame_settle_passes: usize,
     /// Weight of the posture term (1/rad²; default 0.2): smooths frame to frame and settles
     /// the joints no task determines (wrists, shoulder yaw).
     pub posture_weight: f64,
@@ -167,6 +175,8 @@ impl Default for RetargetSection {
             avoid_self_collision: true,
             min_relative_gain: 1e-5,
             capsules_per_link: 1,
+            first_frame_settle_passes: 2,
+            smoothing_passes: 1,
             posture_weight: 0.2,
             posture_to_standing: 0.1,
         }

@@ -49,6 +49,23 @@ fn unwrapped(headings: &[f64]) -> Vec<f64> {
     out
 }
 
+/// Gaussian-weighted average of each sample and its neighbours within 3σ (σ in samples),
+/// weights renormalised at the ends.
+fn gaussian_smoothed(x: &[f64], sigma: f64) -> Vec<f64> {
+    let r = (3.0 * sigma).ceil() as isize;
+    (0..x.len() as isize)
+        .map(|i| {
+            let (mut sum, mut w) = (0.0, 0.0);
+            for k in (i - r).max(0)..=(i + r).min(x.len() as isize - 1) {
+                let g = (-((k - i) as f64).powi(2) / (2.0 * sigma * sigma)).exp();
+                sum += g * x[k as usize];
+                w += g;
+            }
+            sum / w
+        })
+        .collect()
+}
+
 /// The foot point c (in the foot's heading frame, xy) that moves least while the foot's
 /// origin o_f turns by ψ_f: least squares of o_f + R(ψ_f)·c − m = 0 over the frames, for c and
 /// the fixed world point m. `None` when the turn leaves it undetermined.
@@ -75,6 +92,9 @@ fn plant(human: &[(Vector3<f64>, UnitQuaternion<f64>)], sole_heading: &[f64], a:
     let yaws = unwrapped(&sole_heading[a..=e]);
     let turn = yaws.iter().copied().fold(f64::NEG_INFINITY, f64::max) - yaws.iter().copied().fold(f64::INFINITY, f64::min);
     if turn >= cfg.plant_pivot_min_turn_rad {
+        // the heel → toe heading jitters by a few degrees frame to frame: the plant turns with
+        // its Gaussian-smoothed course (σ = 3 frames), or the jitter would slide the sole
+        let yaws = gaussian_smoothed(&yaws, 3.0);
         let origins: Vec<Vector2<f64>> = span.iter().map(|(p, _)| p.xy()).collect();
         if let Some((c, m)) = pivot_point(&origins, &yaws) {
             // the robot turns about a point of its own sole

@@ -11,6 +11,7 @@ mod hull_cache;
 mod human_targets;
 mod ik_solver;
 mod link_hull;
+mod motion_smoother;
 mod retarget_error;
 mod retargeter;
 mod robot_dims;

@@ -26,6 +26,7 @@ use serde::Serialize;
 
 use super::fidelity::{self, Fidelity, FidelityInput};
 use super::frame_solver::FrameSolver;
+use super::motion_smoother;
 use super::human_targets::{HumanTargets, require};
 use super::robot_dims::RobotDims;
 use super::task_plan::TaskPlan;
@@ -56,7 +57,7 @@ pub struct RetargetStats {
     pub velocity_limit_frames: Vec<usize>,
     /// Frames where some joint moves faster than `retarget.joint_speed_cap_rad_s`, and those of
     /// them where no human limb segment turns that fast (in the world or relative to its parent)
-    /// within ±1 frame (not demanded by the human).
+    /// within ±(1 + smoothing passes) frames (not demanded by the human).
     pub speed_cap_frames: Vec<usize>,
     pub speed_cap_frames_not_demanded: Vec<usize>,
     /// Frames where a human limb segment turns faster than the cap, in the world or relative to its parent.
@@ -74,6 +75,9 @@ pub struct RetargetStats {
     /// offset, ended outside the hold or collision constraints and was solved again from stage
     /// 1's answer (the better of the two kept).
     pub stage2_restarted_frames: Vec<usize>,
+    /// Frames that kept their unsmoothed answer: smoothed, they overlapped a hull pair
+    /// (`motion_smoother.rs`).
+    pub smoothing_kept_frames: Vec<usize>,
     /// Frames whose stage-2 solve ended with two hulls (or a hull and the floor) overlapping, and
     /// got 4× the iterations.
     pub repaired_frames: Vec<usize>,
@@ -120,15 +124,34 @@ pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &R
         .iter()
         .map(|foot| Ok((model.link_id(&foot.body)?, if foot.side == robot.feet[0].side { 1.0 } else { -1.0 })))
         .collect::<Result<_, RetargetError>>()?;
-    let mut solver = FrameSolver::new(model, &dims, cfg, collision, robot.standing_q()?, foot_links);
+    let mut solver = FrameSolver::new(model, &dims, cfg, collision, robot.standing_q()?, foot_links.clone());
     let setup_s = t0.elapsed().as_secs_f64();
     let t_loop = Instant::now();
-    let (motion, loop_figures) = solve_frames(&mut solver, &plan, &human_fast, human.fps, model, cfg)?;
+    let speeds = speed_boxes(model, &human_fast, cfg);
+    let (solved, mut loop_figures) = solve_frames(&mut solver, &plan, &speeds, human.fps, model, cfg)?;
+    // ---- smoothing, the feet put back on their plan
+    let (motion, kept) = motion_smoother::smooth(&solved, &plan, model, &dims, solver.collision(), &foot_links, &speeds, cfg)?;
+    loop_figures.smoothing_kept_frames = kept;
     let per_frame_loop_s = t_loop.elapsed().as_secs_f64();
     // ---- figures
     let pairs = solver.collision().pair_count();
     let stats = figures(human, &targets, &plan, &motion, model, cfg, &human_fast, loop_figures, pairs, (t0, setup_s, per_frame_loop_s))?;
     Ok(RetargetOutput { motion, stats })
+}
+
+/// Whether a human limb turns faster than the speed cap within ±(1 + smoothing passes) frames of
+/// frame `f` (each smoothing pass mixes a frame's joint step with its neighbours').
+fn demanded_at(human_fast: &[bool], f: usize, cfg: &RetargetSection) -> bool {
+    let reach = 1 + cfg.smoothing_passes;
+    (f.saturating_sub(reach)..=(f + reach).min(human_fast.len() - 1)).any(|k| human_fast[k])
+}
+
+/// Each frame's joint speed box (rad/s; none on the first frame): the URDF velocity limits, and
+/// under the speed cap where no human limb demands more.
+fn speed_boxes(model: &RobotModel, human_fast: &[bool], cfg: &RetargetSection) -> Vec<Option<Vec<f64>>> {
+    let limits: Vec<f64> = model.joints.iter().map(|j| j.limits.velocity_rad_per_s).collect();
+    let capped: Vec<f64> = limits.iter().map(|v| v.min(cfg.joint_speed_cap_rad_s)).collect();
+    (0..human_fast.len()).map(|f| (f > 0).then(|| if cfg.cap_joint_speed && !demanded_at(human_fast, f, cfg) { capped.clone() } else { limits.clone() })).collect()
 }
 
 /// What the per-frame loop gathers for the figures.
@@ -146,20 +169,22 @@ struct LoopFigures {
     restarted_frames: Vec<usize>,
     stage1_constrained_frames: Vec<usize>,
     stage2_restarted_frames: Vec<usize>,
+    smoothing_kept_frames: Vec<usize>,
 }
 
-/// Every frame in order: the joint speed box of the frame (the URDF velocity limits, and under
-/// the speed cap where no human limb demands more), the solve, and what it did.
-fn solve_frames(solver: &mut FrameSolver, plan: &TaskPlan, human_fast: &[bool], fps: f64, model: &RobotModel, cfg: &RetargetSection) -> Result<(RobotMotion, LoopFigures), RetargetError> {
+/// Every frame in order: the solve within its speed box, and what it did.
+fn solve_frames(solver: &mut FrameSolver, plan: &TaskPlan, speeds: &[Option<Vec<f64>>], fps: f64, model: &RobotModel, cfg: &RetargetSection) -> Result<(RobotMotion, LoopFigures), RetargetError> {
     let n = plan.frames.len();
-    let demanded = |f: usize| (f.saturating_sub(1)..=(f + 1).min(n - 1)).any(|k| human_fast[k]);
-    let limits: Vec<f64> = model.joints.iter().map(|j| j.limits.velocity_rad_per_s).collect();
-    let capped: Vec<f64> = limits.iter().map(|v| v.min(cfg.joint_speed_cap_rad_s)).collect();
     let mut motion = RobotMotion { fps, root_in_world: Vec::with_capacity(n), world_from_root_rotation: Vec::with_capacity(n), q: Vec::with_capacity(n) };
     let mut fig = LoopFigures::default();
+    // the first frame is solved again from its own answer, as if the clip began with the human
+    // holding it: its posture term then pulls toward itself, not the standing pose, and the
+    // next frames carry no start-up transient
+    for _ in 0..cfg.first_frame_settle_passes {
+        solver.solve(&plan.frames[0], None, 1.0 / fps)?;
+    }
     for (f, tasks) in plan.frames.iter().enumerate() {
-        let speed = (f > 0).then(|| if cfg.cap_joint_speed && !demanded(f) { &capped } else { &limits });
-        let o = solver.solve(tasks, speed.map(|v| v.as_slice()), 1.0 / fps)?;
+        let o = solver.solve(tasks, speeds[f].as_deref(), 1.0 / fps)?;
         for (a, b) in &o.summary.active {
             *fig.active_constraints.entry(format!("{a} / {b}")).or_insert(0) += 1;
         }
@@ -198,7 +223,7 @@ fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion:
     use BodyJoint::*;
     let n = motion.n_frames();
     let s = plan.scale;
-    let demanded = |f: usize| (f.saturating_sub(1)..=(f + 1).min(n - 1)).any(|k| human_fast[k]);
+    let demanded = |f: usize| demanded_at(human_fast, f, cfg);
     // one pass over the joint speeds: URDF velocity limits and the cap
     let mut over_cap_frames = Vec::new();
     let mut over_cap_not_demanded = Vec::new();
@@ -253,6 +278,7 @@ fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion:
         restarted_frames: fig.restarted_frames,
         stage1_constrained_frames: fig.stage1_constrained_frames,
         stage2_restarted_frames: fig.stage2_restarted_frames,
+        smoothing_kept_frames: fig.smoothing_kept_frames,
         proxy_collision_frames: fig.proxy_collision_frames,
         deepest_proxy_collision: fig.closest,
         active_collision_constraints: fig.active_constraints,
@@ -270,7 +296,7 @@ fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion:
 /// foot cannot pivot, so its hip turns at that rate) or relative to its parent (the pelvis or
 /// torso frame for thighs and upper arms, the angle to the parent segment for the rest: a knee
 /// can bend at 12 rad/s while neither thigh nor shank turns at more than 6 in the world). A
-/// robot joint faster than the cap is "demanded" within ±1 frame of one.
+/// robot joint faster than the cap is "demanded" within ±(1 + smoothing passes) frames of one.
 fn human_fast_frames(human: &HumanMotion, targets: &HumanTargets, cfg: &RetargetSection) -> Result<Vec<bool>, RetargetError> {
     use BodyJoint::*;
     let n = human.n_frames;
