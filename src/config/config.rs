@@ -45,7 +45,7 @@ pub struct RetargetSection {
     /// A contact whose human foot turns by at least this is a pivot: the plant turns with the
     /// human's heading about the foot point that moves least, instead of holding one heading
     /// (rad; default 0.26 = 15°: a walking stance turns < 5°, and a 90° pivot held at its mean
-    /// heading left the hip 45° twisted and the pelvis 2 cm low).
+    /// heading twisted the support hip 42° mid-way).
     pub plant_pivot_min_turn_rad: f64,
     /// Task weights (position 1/m², orientation 1/rad²): feet (default 1000, 10: a planted foot
     /// must win every conflict, or it drags) …
@@ -56,7 +56,7 @@ pub struct RetargetSection {
     /// 37 cm off its target, which snapped back in one frame); blended log-linearly into
     /// `foot_weight` over `plant_blend_frames` on each side of a contact.
     pub swing_foot_weight: f64,
-    /// … pelvis (default 100, 1: at 10 the planted feet held the root 4–9 cm off the scaled
+    /// … pelvis (default 100, 1: at 10 the planted feet held the root up to 4–11 cm off the scaled
     /// pelvis and its vertical sway tripled the pelvis jerk) …
     pub root_weight: f64,
     pub root_rotation_weight: f64,

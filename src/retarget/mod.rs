@@ -1,7 +1,8 @@
 //! Retargeting human motion onto the robot: human frames and contacts (`human_targets.rs`), the
-//! whole-body IK core with hard limits (`ik_solver.rs`, its normal matrix factored on the
-//! kinematic tree by `tree_cholesky.rs`), and the two-stage per-frame solve
-//! (`retargeter.rs`).
+//! targets and contact plan (`task_plan.rs`, `contact_plan.rs`), the whole-body IK core with
+//! hard limits (`ik_solver.rs`, its normal matrix factored on the kinematic tree by
+//! `tree_cholesky.rs`), the two-stage per-frame solve (`frame_solver.rs`), smoothing
+//! (`motion_smoother.rs`), and the stage with its figures (`retargeter.rs`, `fidelity.rs`).
 
 mod collision_proxy;
 mod contact_plan;

@@ -1,21 +1,8 @@
-//! The retargeting stage: `run(human, robot, &RetargetSection) -> RetargetOutput`.
-//!
-//! Per frame, warm-started from the previous frame (stage 1 from its own last two answers at
-//! constant velocity, the root at its last offset from its target; stage 2 from stage 1's answer
-//! plus the offset stage 2 added last frame), two IK stages on mimic's own kinematics:
-//! (1) root and end effectors: pelvis pose, feet (sole centre and orientation; flat and planted
-//! while the human foot is in contact), hands, and on the G1 the torso orientation, solved to
-//! convergence, under the self-collision and floor constraints in frames where its answer
-//! without them violates one; (2) the same tasks ×`stage1_weight_in_stage2` plus hips, knees,
-//! shoulders and elbows, moving the joints only (the root stays where stage 1 put it), under the
-//! constraints and with no stage-1 task's error growing by more than `stage1_tolerance_m`
-//! (`stage1_hold.rs`). The stage of each
-//! correspondence is the robot config's. Joint limits are hard (the
-//! solver's box), and so are the URDF velocity limits (a ±limit·dt box about the previous
-//! frame; in frames where no human limb segment turns faster than `joint_speed_cap_rad_s`,
-//! the box also holds every joint under that cap). Targets: human positions relative to the human's floor level, scaled by
-//! s = robot leg length / human leg length (arms relative to the shoulder by the arm ratio);
-//! the root corresponds at the hip centre. After IK no sole point is below z = 0.
+//! The retargeting stage: `run(human, robot, &RetargetSection) -> RetargetOutput`, in phases:
+//! targets (`TaskPlan`: scaling, the contact plan, every frame's tasks) → the per-frame solve
+//! (`FrameSolver`, two IK stages per frame inside the joint limits, the velocity box and the
+//! self-collision and floor constraints) → smoothing (`motion_smoother.rs`) → figures (the
+//! solver's counts, joint speeds, and fidelity to the human). docs/retargeting.md has the design.
 
 use std::time::Instant;
 
@@ -94,6 +81,9 @@ pub struct RetargetStats {
     /// Of which: reading the robot's meshes and fitting proxies (once per call), and the per-frame loop.
     pub setup_s: f64,
     pub per_frame_loop_s: f64,
+    /// Of the loop: the first frame (started from the standing pose with 10× the iterations, and
+    /// settled `first_frame_settle_passes` times); the rest run at (frames − 1) / (loop − this).
+    pub first_frame_s: f64,
     /// The human's own foot sliding (mm/frame at the robot's scale): horizontal motion of the lower
     /// sole joint (heel or toe) between consecutive contact frames, the yardstick for the robot's.
     pub human_foot_sliding_mm_per_frame: crate::validate::MeanP95,
@@ -170,6 +160,7 @@ struct LoopFigures {
     stage1_constrained_frames: Vec<usize>,
     stage2_restarted_frames: Vec<usize>,
     smoothing_kept_frames: Vec<usize>,
+    first_frame_s: f64,
 }
 
 /// Every frame in order: the solve within its speed box, and what it did.
@@ -180,6 +171,7 @@ fn solve_frames(solver: &mut FrameSolver, plan: &TaskPlan, speeds: &[Option<Vec<
     // the first frame is solved again from its own answer, as if the clip began with the human
     // holding it: its posture term then pulls toward itself, not the standing pose, and the
     // next frames carry no start-up transient
+    let t_first = Instant::now();
     for _ in 0..cfg.first_frame_settle_passes {
         solver.solve(&plan.frames[0], None, 1.0 / fps)?;
     }
@@ -212,6 +204,9 @@ fn solve_frames(solver: &mut FrameSolver, plan: &TaskPlan, speeds: &[Option<Vec<
         motion.root_in_world.push(o.state.world_from_root.translation.vector);
         motion.world_from_root_rotation.push(o.state.world_from_root.rotation);
         motion.q.push(o.state.q);
+        if f == 0 {
+            fig.first_frame_s = t_first.elapsed().as_secs_f64();
+        }
     }
     Ok((motion, fig))
 }
@@ -286,6 +281,7 @@ fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion:
         solve_s: t0.elapsed().as_secs_f64(),
         setup_s,
         per_frame_loop_s,
+        first_frame_s: fig.first_frame_s,
         human_foot_sliding_mm_per_frame: human_sliding,
         fidelity,
     })
