@@ -182,13 +182,7 @@ impl<'a> FrameSolver<'a> {
         let drift_by_task = tasks.stage1.iter().zip(&err1).zip(&err2).filter(|((t, _), _)| t.position_weight > 0.0).map(|((t, a), b)| (t.link, b - a)).collect();
 
         // ---- floor lift: every sole point at or above the floor
-        let mut lowest = f64::INFINITY;
-        for &(fl, mirror) in &self.foot_links {
-            for p in &self.dims.sole_points {
-                let v = self.dims.sole_centre + p;
-                lowest = lowest.min((self.poses[fl] * Point3::new(v.x, mirror * v.y, v.z)).z);
-            }
-        }
+        let lowest = self.dims.lowest_sole_z(&self.poses, &self.foot_links);
         let mut out = st.clone();
         if lowest < 0.0 {
             out.world_from_root.translation.vector.z -= lowest;

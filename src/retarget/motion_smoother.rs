@@ -8,7 +8,7 @@
 //! exactly where the contact plan holds them, inside the frame's speed box about the previous
 //! output frame; a frame whose result overlaps a hull pair keeps its unsmoothed answer.
 
-use nalgebra::{Point3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::robot_dims::RobotDims;
 use super::task_plan::TaskPlan;
@@ -58,13 +58,7 @@ pub fn smooth(motion: &RobotMotion, plan: &TaskPlan, model: &RobotModel, dims: &
         solver.solve_within(model, &mut st, &feet, &q[f], None, speed_box.as_ref().map(|(l, h)| (l.as_slice(), h.as_slice())));
         model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         // no sole point under the floor (lift the root as the solve does), and no hull overlap
-        let mut lowest = f64::INFINITY;
-        for &(fl, mirror) in foot_links {
-            for p in &dims.sole_points {
-                let v = dims.sole_centre + p;
-                lowest = lowest.min((poses[fl] * Point3::new(v.x, mirror * v.y, v.z)).z);
-            }
-        }
+        let lowest = dims.lowest_sole_z(&poses, foot_links);
         if lowest < 0.0 {
             st.world_from_root.translation.vector += Vector3::new(0.0, 0.0, -lowest);
             model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;

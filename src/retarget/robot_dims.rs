@@ -61,3 +61,18 @@ impl RobotDims {
         })
     }
 }
+
+impl RobotDims {
+    /// The lowest sole point's height over the feet at these link poses (m): `foot_links` holds
+    /// each foot's link and the y sign of its sole points (the right sole mirrors the left).
+    pub fn lowest_sole_z(&self, poses: &[Isometry3<f64>], foot_links: &[(usize, f64)]) -> f64 {
+        let mut lowest = f64::INFINITY;
+        for &(link, mirror) in foot_links {
+            for p in &self.sole_points {
+                let v = self.sole_centre + p;
+                lowest = lowest.min((poses[link] * nalgebra::Point3::new(v.x, mirror * v.y, v.z)).z);
+            }
+        }
+        lowest
+    }
+}
