@@ -63,8 +63,12 @@ pub fn smooth(motion: &RobotMotion, plan: &TaskPlan, model: &RobotModel, dims: &
             st.world_from_root.translation.vector += Vector3::new(0.0, 0.0, -lowest);
             model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
         }
+        // (the pairs whose bounding spheres are within clearance + band here: the others cannot
+        // overlap at these poses)
+        collision.prepare(&poses, 0.0);
+        let overlaps = collision.summary(&poses, 0.001).deepest.is_some();
         collision.release();
-        if collision.summary(&poses, 0.001).deepest.is_some() {
+        if overlaps {
             kept.push(f);
             continue;
         }
