@@ -11,4 +11,5 @@ pub mod project;
 pub mod retarget;
 pub mod robot;
 pub mod sim;
+pub mod track;
 pub mod validate;

@@ -27,6 +27,28 @@ pub struct Config {
     pub input: InputSection,
     pub validate: ValidateSection,
     pub retarget: RetargetSection,
+    pub track: TrackSection,
+}
+
+/// SORT tracking of per-frame person boxes (docs/config.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackSection {
+    /// A track is reported once it has this many consecutive matches (frames; default 3,
+    /// SORT's: one-frame false detections never become tracks).
+    pub min_hits: usize,
+    /// A track unmatched for more than this many frames ends (frames; default 10 = 0.33 s at
+    /// 30 fps: SORT's 1 ends a track at every missed detection, and people in the shared clips
+    /// pass behind each other for several frames).
+    pub max_age: usize,
+    /// A detection and a predicted box below this IoU are not matched (default 0.3, SORT's).
+    pub iou_threshold: f64,
+}
+
+impl Default for TrackSection {
+    fn default() -> Self {
+        Self { min_hits: 3, max_age: 10, iou_threshold: 0.3 }
+    }
 }
 
 /// Retargeting: contact detection on the human, task weights, solver iterations (docs/config.md).
