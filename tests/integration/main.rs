@@ -13,3 +13,4 @@ mod check_cli;
 mod retarget_ik;
 mod retarget_real;
 mod retarget_continuity;
+mod video_in;
