@@ -7,6 +7,7 @@
 pub mod body;
 pub mod config;
 pub mod io;
+pub mod perceive;
 pub mod project;
 pub mod retarget;
 pub mod robot;
