@@ -8,13 +8,13 @@ use serde_json::json;
 
 use mimic::body::{BodyJoint, lock_bones};
 use mimic::config::Config;
-use mimic::io::{MotionInput, read_input, sam3d};
+use mimic::io::{MotionInput, VideoInfo, read_input, sam3d};
 
 use super::Outcome;
 
 #[derive(Debug, Args)]
 pub struct InspectArgs {
-    /// Input file(s): .bvh, .amc, a mimic 3DB sequence .npz, or 3DB person .npz files of one frame.
+    /// Input file(s): a video (.mp4, .mov, .mkv, .webm, .avi), .bvh, .amc, a mimic 3DB sequence .npz, or 3DB person .npz files of one frame.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// ASF skeleton for an .amc input (default: NN.asf beside NN_MM.amc).
@@ -30,7 +30,9 @@ pub fn run(args: InspectArgs, config: &Config) -> anyhow::Result<Outcome> {
     if let Some(asf) = &args.asf {
         input.asf = asf.to_string_lossy().into_owned();
     }
-    let report = match read_input(&args.inputs, &input)? {
+    let first = &args.inputs[0];
+    let is_video = first.extension().and_then(|e| e.to_str()).map(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str())).unwrap_or(false);
+    let report = if is_video { video_report(first)? } else { match read_input(&args.inputs, &input)? {
         MotionInput::Mocap(m) => {
             let (_, lock) = lock_bones(&m)?;
             let feet_min: Vec<f64> = (0..m.n_frames)
@@ -96,13 +98,34 @@ pub fn run(args: InspectArgs, config: &Config) -> anyhow::Result<Outcome> {
                 "tracks": per_track,
             })
         }
-    };
+    } };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print_text(&report, 0);
     }
     Ok(Outcome::Pass)
+}
+
+/// File endings read as video (through ffmpeg, which reads many more by content).
+const VIDEO_EXTENSIONS: [&str; 7] = ["mp4", "m4v", "mov", "mkv", "webm", "avi", "mpg"];
+
+/// What a video holds: codec, displayed size, rate, frames, duration, rotation.
+fn video_report(path: &std::path::Path) -> anyhow::Result<serde_json::Value> {
+    let info = VideoInfo::probe(path)?;
+    let steps: Vec<f64> = info.timestamps_s.windows(2).map(|w| w[1] - w[0]).collect();
+    let (shortest, longest) = steps.iter().fold((f64::INFINITY, 0.0f64), |(a, b), d| (a.min(*d), b.max(*d)));
+    Ok(json!({
+        "kind": "video",
+        "codec": info.codec,
+        "fps": info.fps,
+        "frames": info.frame_count(),
+        "size_px": [info.width, info.height],
+        "rotation_deg": info.rotation_deg,
+        "duration_s": info.timestamps_s.last(),
+        "variable_frame_rate": !steps.is_empty() && longest - shortest > 0.25 / info.fps,
+        "frame_interval_s": { "shortest": if steps.is_empty() { 0.0 } else { shortest }, "longest": longest },
+    }))
 }
 
 fn print_text(v: &serde_json::Value, indent: usize) {

@@ -69,7 +69,7 @@ fn run_probe(path: &Path, args: &[&str]) -> Result<String, IoError> {
     let said = String::from_utf8_lossy(&out.stderr).trim().to_string();
     if !out.status.success() {
         let said = said.lines().map(str::trim).collect::<Vec<_>>().join("; ");
-        return Err(content(path, format!("not a readable video; ffprobe said: {}", if said.is_empty() { "nothing" } else { &said })));
+        return Err(content(path, format!("not a readable video; ffprobe said: {}; fix: pass a video file ffmpeg reads (mp4, mov, mkv, webm, avi)", if said.is_empty() { "nothing" } else { &said })));
     }
     Ok(String::from_utf8_lossy(&out.stdout).into_owned())
 }

@@ -141,3 +141,22 @@ fn the_shared_clips_probe_with_their_documented_size_and_rate() {
     let f = r.next_frame().unwrap().unwrap();
     assert_eq!((f.width, f.height), (1768, 994));
 }
+
+#[test]
+fn inspect_reports_a_video_and_refuses_a_broken_one_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let clip = make_clip(dir.path(), "clip.webm", 128, 72, 24, 36, &["-c:v", "libvpx-vp9", "-b:v", "100k"], &[]);
+    let bin = env!("CARGO_BIN_EXE_mimic");
+    let o = Command::new(bin).args(["inspect", "--json"]).arg(&clip).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((v["kind"].as_str(), v["frames"].as_u64(), v["codec"].as_str()), (Some("video"), Some(36), Some("vp9")));
+    assert_eq!(v["size_px"], serde_json::json!([128, 72]));
+    assert!((v["duration_s"].as_f64().unwrap() - 35.0 / 24.0).abs() < 1e-3);
+    let junk = dir.path().join("junk.mov");
+    std::fs::write(&junk, "nothing to see").unwrap();
+    let o = Command::new(bin).arg("inspect").arg(&junk).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("junk.mov") && err.contains("fix:"), "{err}");
+}
