@@ -11,11 +11,14 @@ use crate::config::RetargetSection;
 
 use super::HumanFoot;
 
+/// A foot's sole centre in the world and its rotation.
+pub type FootPose = (Vector3<f64>, UnitQuaternion<f64>);
+
 /// One foot's plan: its target per frame (sole centre in the world, foot rotation), and the share
 /// of `foot_weight` its task carries.
 #[derive(Debug, Clone)]
 pub struct FootPlan {
-    pub target: Vec<(Vector3<f64>, UnitQuaternion<f64>)>,
+    pub target: Vec<FootPose>,
     pub weight_share: Vec<f64>,
     /// Contacts (by first frame) whose plant pivots, and the turn it follows (rad).
     pub pivots: Vec<(usize, f64)>,
@@ -87,7 +90,7 @@ pub fn pivot_point(origins: &[Vector2<f64>], yaws: &[f64]) -> Option<(Vector2<f6
 }
 
 /// The plant of one contact [a, e], per frame: flat at z = 0.
-fn plant(human: &[(Vector3<f64>, UnitQuaternion<f64>)], sole_heading: &[f64], a: usize, e: usize, sole_extent: (Vector2<f64>, Vector2<f64>), cfg: &RetargetSection) -> (Vec<(Vector3<f64>, UnitQuaternion<f64>)>, Option<f64>) {
+fn plant(human: &[FootPose], sole_heading: &[f64], a: usize, e: usize, sole_extent: (Vector2<f64>, Vector2<f64>), cfg: &RetargetSection) -> (Vec<FootPose>, Option<f64>) {
     let span = &human[a..=e];
     let yaws = unwrapped(&sole_heading[a..=e]);
     let turn = yaws.iter().copied().fold(f64::NEG_INFINITY, f64::max) - yaws.iter().copied().fold(f64::INFINITY, f64::min);
@@ -121,7 +124,7 @@ fn plant(human: &[(Vector3<f64>, UnitQuaternion<f64>)], sole_heading: &[f64], a:
 impl FootPlan {
     /// Plans one foot from the scaled human foot (sole-centre targets and rotations per frame),
     /// its contacts, and the robot's sole points relative to the sole centre (this foot's side).
-    pub fn build(human: Vec<(Vector3<f64>, UnitQuaternion<f64>)>, foot: &HumanFoot, sole_points: &[Vector3<f64>], cfg: &RetargetSection) -> Self {
+    pub fn build(human: Vec<FootPose>, foot: &HumanFoot, sole_points: &[Vector3<f64>], cfg: &RetargetSection) -> Self {
         let n = human.len();
         let b = cfg.plant_blend_frames;
         let lo = sole_points.iter().fold(Vector2::repeat(f64::INFINITY), |a, p| a.inf(&p.xy()));
@@ -131,7 +134,7 @@ impl FootPlan {
         // next to a contact the target is the plant's edge pose blended into the human's own by
         // a smooth weight w (1 at the contact, 0 after plant_blend_frames): position, heading,
         // tilt and clearance together, so the foot leaves and reaches its plant at rest
-        let mut blend: Vec<Option<(Vector3<f64>, UnitQuaternion<f64>, f64)>> = vec![None; n];
+        let mut blend: Vec<Option<(FootPose, f64)>> = vec![None; n];
         for &(a, e) in &foot.contacts {
             let (poses, turn) = plant(&human, &foot.sole_heading, a, e, (lo, hi), cfg);
             if let Some(t) = turn {
@@ -142,15 +145,15 @@ impl FootPlan {
                 let w = smootherstep(1.0 - k as f64 / (b + 1) as f64);
                 for (f, edge) in [(a.checked_sub(k), poses[0]), (Some(e + k).filter(|x| *x < n), poses[e - a])] {
                     let Some(f) = f else { continue };
-                    if !foot.in_contact[f] && blend[f].is_none_or(|o| o.2 < w) {
-                        blend[f] = Some((edge.0, edge.1, w));
+                    if !foot.in_contact[f] && blend[f].is_none_or(|o| o.1 < w) {
+                        blend[f] = Some((edge, w));
                     }
                 }
             }
         }
         for f in 0..n {
             let mut near_plant = if foot.in_contact[f] { 1.0 } else { 0.0 };
-            if let Some((at, rotation, w)) = blend[f] {
+            if let Some(((at, rotation), w)) = blend[f] {
                 // the height lets go sooner (w²) than the position and rotation (2w − w²), both
                 // as smooth as w at either end: the first swing frame is off the floor while the
                 // foot has hardly moved over it (it lifts before it moves, stops before it lands)
@@ -173,17 +176,17 @@ impl FootPlan {
         let ratio = (cfg.swing_foot_weight / cfg.foot_weight).clamp(1e-9, 1.0);
         let mut to_contact = vec![usize::MAX; n];
         let mut last = None;
-        for f in 0..n {
+        for (f, d) in to_contact.iter_mut().enumerate() {
             last = if foot.in_contact[f] { Some(f) } else { last };
             if let Some(c) = last {
-                to_contact[f] = f - c;
+                *d = f - c;
             }
         }
         last = None;
-        for f in (0..n).rev() {
+        for (f, d) in to_contact.iter_mut().enumerate().rev() {
             last = if foot.in_contact[f] { Some(f) } else { last };
             if let Some(c) = last {
-                to_contact[f] = to_contact[f].min(c - f);
+                *d = (*d).min(c - f);
             }
         }
         let weight_share = to_contact

@@ -103,13 +103,12 @@ impl SortTracker {
         let max_age = self.cfg.max_age;
         let mut out = Vec::new();
         let mut kept = Vec::with_capacity(self.tracks.len());
-        for (t, d) in std::mem::take(&mut self.tracks).into_iter().zip(detection_of) {
-            let mut t = t;
+        for (mut t, d) in std::mem::take(&mut self.tracks).into_iter().zip(detection_of) {
             t.confirmed |= t.hit_streak >= self.cfg.min_hits;
-            if let Some(d) = d {
-                if t.confirmed || self.frames_seen <= self.cfg.min_hits {
-                    out.push((t.id, d));
-                }
+            if let Some(d) = d
+                && (t.confirmed || self.frames_seen <= self.cfg.min_hits)
+            {
+                out.push((t.id, d));
             }
             if t.since_update <= max_age {
                 kept.push(t);
