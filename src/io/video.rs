@@ -51,8 +51,8 @@ pub struct VideoReader {
     child: Child,
     stdout: ChildStdout,
     /// What ffmpeg says on stderr, drained by a thread so a chatty decode cannot block (the
-    /// first 8 KiB kept).
-    said: std::sync::Arc<std::sync::Mutex<String>>,
+    /// first 8 KiB kept; the thread ends when ffmpeg closes stderr).
+    said: Option<std::thread::JoinHandle<String>>,
     next: usize,
 }
 
@@ -133,22 +133,20 @@ impl VideoReader {
             .map_err(|e| IoError::Unreadable { path: path.to_path_buf(), reason: format!("cannot run ffmpeg ({e}); fix: install ffmpeg (scripts/setup does)") })?;
         let mut child = child;
         let stdout = child.stdout.take().ok_or_else(|| content(path, "ffmpeg gave no output pipe"))?;
-        let said = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
-        if let Some(mut err) = child.stderr.take() {
-            let sink = said.clone();
+        let said = child.stderr.take().map(|mut err| {
             std::thread::spawn(move || {
-                let mut buf = [0u8; 4096];
+                let (mut said, mut buf) = (String::new(), [0u8; 4096]);
                 while let Ok(k) = err.read(&mut buf) {
                     if k == 0 {
                         break;
                     }
-                    let mut s = sink.lock().unwrap_or_else(|e| e.into_inner());
-                    if s.len() < 8192 {
-                        s.push_str(&String::from_utf8_lossy(&buf[..k]));
+                    if said.len() < 8192 {
+                        said.push_str(&String::from_utf8_lossy(&buf[..k]));
                     }
                 }
-            });
-        }
+                said
+            })
+        });
         Ok(Self { info, child, stdout, said, next: 0 })
     }
 
@@ -168,9 +166,7 @@ impl VideoReader {
         }
         if filled == 0 {
             let status = self.child.wait().map_err(|e| IoError::Frame { path: self.info.path.clone(), frame: self.next, reason: e.to_string() })?;
-            // the drain thread ends with the process; give it a moment to take the last words
-            std::thread::sleep(std::time::Duration::from_millis(20));
-            let said = self.said.lock().unwrap_or_else(|e| e.into_inner()).clone();
+            let said = self.said.take().and_then(|h| h.join().ok()).unwrap_or_default();
             if !status.success() || self.next == 0 {
                 return Err(IoError::Frame { path: self.info.path.clone(), frame: self.next, reason: format!("ffmpeg stopped ({}): {}", status, if said.trim().is_empty() { "no frames decoded" } else { said.trim() }) });
             }

@@ -116,7 +116,6 @@ fn plant(human: &[FootPose], sole_heading: &[f64], a: usize, e: usize, sole_exte
     let mut xs: Vec<f64> = span.iter().map(|(p, _)| p.x).collect();
     let mut ys: Vec<f64> = span.iter().map(|(p, _)| p.y).collect();
     let (sx, sy) = span.iter().fold((0.0, 0.0), |(s, c), (_, r)| (s + yaw_of(r).sin(), c + yaw_of(r).cos()));
-    let _ = yaws;
     let at = Vector3::new(crate::body::median(&mut xs).unwrap_or(0.0), crate::body::median(&mut ys).unwrap_or(0.0), 0.0);
     (vec![(at, yaw_rotation(sx.atan2(sy))); e - a + 1], None)
 }

@@ -137,7 +137,8 @@ impl<'a> FrameSolver<'a> {
             .map(|(t, e)| HeldPoint { link: t.link, point_in_link: t.point_in_link, centre_in_world: t.target_in_world, radius_m: e + cfg.stage1_tolerance_m - solve2.violation_tolerance_m })
             .collect();
         let stage1_answer = st.clone();
-        let (mut iterations, stage2_restarted) = self.stage2_solve(&solve2, &mut st, &both, &posture, held.clone(), bounds, &stage1_answer);
+        let hold = Stage1Hold::new(Some(&self.collision), held);
+        let (mut iterations, stage2_restarted) = self.stage2_solve(&solve2, &mut st, &both, &posture, &hold, bounds, &stage1_answer);
 
         // ---- repair: the final check covers every pair (the prepared ones, unless some link
         // has moved far enough for a pair left out to count)
@@ -152,7 +153,6 @@ impl<'a> FrameSolver<'a> {
             // two hulls (or a hull and the floor) still overlap when the iterations ran out: keep
             // iterating, over every pair, with 4× the iterations (a pair inside its clearance but
             // still apart is left as it is: the clearance is a buffer, not contact)
-            let hold = Stage1Hold::new(Some(&self.collision), held.clone());
             iterations += self.repair.solve_within(model, &mut st, &both, &posture, Some(&hold), bounds).iterations;
             repaired = true;
             model.forward_kinematics_into(&st.world_from_root, &st.q, &mut self.poses)?;
@@ -254,20 +254,19 @@ impl<'a> FrameSolver<'a> {
     /// 1's answer, which keeps them (the better of the two kept). Returns the iterations and
     /// whether it restarted.
     #[allow(clippy::too_many_arguments)]
-    fn stage2_solve(&mut self, solver: &IkSolver, st: &mut IkState, tasks: &[IkTask], posture: &[f64], held: Vec<HeldPoint>, bounds: Option<(&[f64], &[f64])>, stage1_answer: &IkState) -> (usize, bool) {
+    fn stage2_solve(&self, solver: &IkSolver, st: &mut IkState, tasks: &[IkTask], posture: &[f64], hold: &Stage1Hold, bounds: Option<(&[f64], &[f64])>, stage1_answer: &IkState) -> (usize, bool) {
         let model = self.model;
-        let hold = Stage1Hold::new(Some(&self.collision), held);
         if let Some(offset) = &self.stage2_offset {
             for (q, d) in st.q.iter_mut().zip(offset) {
                 *q += d;
             }
         }
-        let mut o2 = solver.solve_within(model, st, tasks, posture, Some(&hold), bounds);
+        let mut o2 = solver.solve_within(model, st, tasks, posture, Some(hold), bounds);
         let mut restarted = false;
         if self.stage2_offset.is_some() && o2.violation_m > solver.violation_tolerance_m {
             restarted = true;
             let mut again = stage1_answer.clone();
-            let o = solver.solve_within(model, &mut again, tasks, posture, Some(&hold), bounds);
+            let o = solver.solve_within(model, &mut again, tasks, posture, Some(hold), bounds);
             let iterations = o2.iterations + o.iterations;
             if (o.violation_m, o.cost) < (o2.violation_m, o2.cost) {
                 *st = again;
