@@ -4,6 +4,7 @@ mod check;
 mod inspect;
 mod retarget;
 mod robot_info;
+mod track;
 
 use std::path::PathBuf;
 
@@ -13,6 +14,7 @@ pub use check::CheckArgs;
 pub use inspect::InspectArgs;
 pub use retarget::RetargetArgs;
 pub use robot_info::RobotArgs;
+pub use track::TrackArgs;
 
 /// What a finished command reports to `main`, which turns it into the exit code.
 pub enum Outcome {
@@ -45,6 +47,8 @@ pub enum Command {
     Check(CheckArgs),
     /// Retarget human motion to the robot; writes g1_motion.csv.
     Retarget(RetargetArgs),
+    /// Find and track every person in a video; writes observations.npz, tracks.json, overlay.mp4.
+    Track(TrackArgs),
 }
 
 /// Runs the parsed command line.
@@ -55,5 +59,6 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Inspect(args) => inspect::run(args, &config),
         Command::Check(args) => check::run(args, &config),
         Command::Retarget(args) => retarget::run(args, &config),
+        Command::Track(args) => track::run(args, &config),
     }
 }

@@ -28,6 +28,72 @@ pub struct Config {
     pub validate: ValidateSection,
     pub retarget: RetargetSection,
     pub track: TrackSection,
+    pub perceive: PerceiveSection,
+}
+
+/// Perception: the pose backend and its settings (docs/config.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceiveSection {
+    /// The pose backend (default "mediapipe": offline, CPU; "sam3d" needs SAM 3D Body and a GPU;
+    /// "dump" reads `observations`).
+    pub backend: String,
+    /// Focal length (px; default 0 = √(W² + H²), 3DB's own default for an uncalibrated camera).
+    pub focal_px: f64,
+    /// People looked for per frame (default 4: the shared clips hold up to 3 people; each extra
+    /// slot costs mediapipe a detector pass on frames with fewer people tracked).
+    pub max_people: usize,
+    /// mediapipe's detector, presence and landmark-tracking confidences (0–1; default 0.5 each,
+    /// mediapipe's own defaults).
+    pub min_detection_confidence: f64,
+    pub min_presence_confidence: f64,
+    pub min_tracking_confidence: f64,
+    /// A landmark takes part in the camera placement when its visibility is at least this
+    /// (0–1; default 0.5: below it mediapipe is guessing an occluded point).
+    pub min_landmark_visibility: f64,
+    /// A person's box is its landmarks' extent grown by this fraction on each side (default 0.1:
+    /// landmarks sit inside the silhouette; SORT's IoU needs a box of the whole body).
+    pub box_margin: f64,
+    /// Recall pass (mediapipe): a person seen within this many frames but not found now is
+    /// looked for again in a crop around its last box (frames; default 15 = 0.5 s at 30 fps;
+    /// 0 = off): the tracked full-frame detector loses people beside a larger one.
+    pub recall_max_age: usize,
+    /// The recall crop is the last box grown by this fraction of its size on each side
+    /// (default 0.3: room for a step or a raised arm between frames).
+    pub recall_crop_margin: f64,
+    /// Every this many frames, the frame is also searched in overlapping tiles for people the
+    /// full-frame detector never found (frames; default 15; 0 = off): it misses small and
+    /// backlit people that a crop finds.
+    pub tile_every_frames: usize,
+    /// The dump backend's file: a `mimic.observations` or `mimic.sam3d_sequence` `.npz` (default "").
+    pub observations: String,
+    /// The sam3d backend: SAM 3D Body's checkpoint (`model.ckpt`) and MHR model (`mhr_model.pt`),
+    /// and a folder added to Python's path where `sam_3d_body` is importable (default "" each).
+    pub sam3d_checkpoint: String,
+    pub sam3d_mhr_path: String,
+    pub sam3d_python_path: String,
+}
+
+impl Default for PerceiveSection {
+    fn default() -> Self {
+        Self {
+            backend: "mediapipe".into(),
+            focal_px: 0.0,
+            max_people: 4,
+            min_detection_confidence: 0.5,
+            min_presence_confidence: 0.5,
+            min_tracking_confidence: 0.5,
+            min_landmark_visibility: 0.5,
+            box_margin: 0.1,
+            recall_max_age: 15,
+            recall_crop_margin: 0.3,
+            tile_every_frames: 15,
+            observations: String::new(),
+            sam3d_checkpoint: String::new(),
+            sam3d_mhr_path: String::new(),
+            sam3d_python_path: String::new(),
+        }
+    }
 }
 
 /// SORT tracking of per-frame person boxes (docs/config.md).

@@ -2,4 +2,4 @@
 
 mod config;
 
-pub use config::{Config, ConfigError, InputSection, RetargetSection, RobotSection, TrackSection, ValidateSection};
+pub use config::{Config, ConfigError, InputSection, RetargetSection, RobotSection, TrackSection, PerceiveSection, ValidateSection};

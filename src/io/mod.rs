@@ -11,9 +11,11 @@ pub mod np_array;
 pub mod sam3d;
 pub mod torch_tensor;
 pub mod video;
+mod video_writer;
 
 pub use io_error::IoError;
 pub use length_unit::LengthUnit;
 pub use motion_input::{KINDS, MotionInput, read_input};
 pub use sam3d::{Sam3dDetection, Sam3dPerson, Sam3dSequence};
 pub use video::{VideoFrame, VideoInfo, VideoReader};
+pub use video_writer::VideoWriter;

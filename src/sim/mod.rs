@@ -5,5 +5,6 @@ mod physics_validator;
 mod sim_error;
 
 pub use mujoco_bridge::{MjJointInfo, MjModelInfo, MujocoBridge};
+pub(crate) use mujoco_bridge::prepare_python;
 pub use physics_validator::{Contact, FootGeom, FootShape, JointGains, MujocoValidator, Replay, Rollout};
 pub use sim_error::SimError;
