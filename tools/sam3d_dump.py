@@ -3,7 +3,7 @@
 
 Runs where 3DB runs (a CUDA GPU with facebookresearch/sam-3d-body and its weights installed):
 
-    python tools/sam3d_dump.py clip.mp4 clip.sam3d.npz [--every 1] [--vertices]
+    python tools/sam3d_dump.py clip.mp4 clip.sam3d.npz --checkpoint model.ckpt --mhr mhr_model.pt [--every 1] [--vertices]
 
 Output format: `mimic.sam3d_sequence` version 1 (docs/formats.md), one row per detected person
 per frame ("long" layout), every per-person key of 3DB's output stacked along the first axis.
@@ -112,10 +112,17 @@ def main() -> None:
     ap.add_argument("out")
     ap.add_argument("--every", type=int, default=1, help="run 3DB on every Nth frame (default 1)")
     ap.add_argument("--vertices", action="store_true", help="keep the 18439 mesh vertices (large)")
+    ap.add_argument("--checkpoint", required=True, help="SAM 3D Body's model.ckpt")
+    ap.add_argument("--mhr", required=True, help="its assets/mhr_model.pt")
     args = ap.parse_args()
-    from sam_3d_body import SAM3DBodyEstimator  # type: ignore  # noqa: the user's install
+    # the same loader as mimic's sam3d backend (sim/mimic_pose/sam3d.py)
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "sim"))
+    from mimic_pose.sam3d import MissingPiece, load_estimator
 
-    estimator = SAM3DBodyEstimator.from_pretrained() if hasattr(SAM3DBodyEstimator, "from_pretrained") else SAM3DBodyEstimator()
+    try:
+        estimator = load_estimator(args.checkpoint, args.mhr)
+    except MissingPiece as e:
+        sys.exit(f"sam3d_dump: needs {e.missing}; fix: {e.fix}")
     run(args.video, args.out, estimator, args.every, args.vertices)
 
 

@@ -7,16 +7,42 @@ image pixels and (x, y, z) mediapipe's metric world landmarks: hip-centred, with
 axes (x right, y down, z away from the camera), so only a translation places them in the camera.
 """
 
+import contextlib
+import os
+
 import numpy as np
 
 from .bundle import ensure_bundle
+
+
+@contextlib.contextmanager
+def quiet_native_stderr():
+    """mediapipe's C++ side writes start-up chatter (no GPU, XNNPACK, feedback tensors) straight
+    to fd 2; it is silenced while mediapipe runs. Python exceptions still carry every error."""
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
 
 LANDMARKS = 33
 COLUMNS = 7
 
 
 class PoseEstimator:
-    def __init__(self, model_dir, max_people, min_detection_confidence, min_presence_confidence, min_tracking_confidence):
+    def __init__(self, model_dir, max_people, min_detection_confidence, min_presence_confidence, min_tracking_confidence, crop_detection_confidence):
+        with quiet_native_stderr():
+            self._create(model_dir, max_people, min_detection_confidence, min_presence_confidence, min_tracking_confidence, crop_detection_confidence)
+
+    def _create(self, model_dir, max_people, min_detection_confidence, min_presence_confidence, min_tracking_confidence, crop_detection_confidence):
         import mediapipe as mp
         from mediapipe.tasks.python import BaseOptions, vision
 
@@ -36,7 +62,7 @@ class PoseEstimator:
             base_options=BaseOptions(model_asset_path=ensure_bundle(model_dir)),
             running_mode=vision.RunningMode.IMAGE,
             num_poses=int(max_people),
-            min_pose_detection_confidence=float(min_detection_confidence),
+            min_pose_detection_confidence=float(crop_detection_confidence),
             min_pose_presence_confidence=float(min_presence_confidence),
         )
         self._crop_landmarker = vision.PoseLandmarker.create_from_options(crop_options)
@@ -49,7 +75,8 @@ class PoseEstimator:
         ms = max(int(round(float(time_s) * 1000.0)), self._last_ms + 1)
         self._last_ms = ms
         image = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=frame)
-        result = self._landmarker.detect_for_video(image, ms)
+        with quiet_native_stderr():
+            result = self._landmarker.detect_for_video(image, ms)
         people = len(result.pose_landmarks)
         out = np.empty((people, LANDMARKS, COLUMNS), dtype=np.float64)
         for i, (image_lms, world_lms) in enumerate(zip(result.pose_landmarks, result.pose_world_landmarks)):
@@ -66,7 +93,8 @@ class PoseEstimator:
             if crop.shape[0] < 16 or crop.shape[1] < 16:
                 continue
             cw, ch = crop.shape[1], crop.shape[0]
-            result = self._crop_landmarker.detect(self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=crop))
+            with quiet_native_stderr():
+                result = self._crop_landmarker.detect(self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=crop))
             for image_lms, world_lms in zip(result.pose_landmarks, result.pose_world_landmarks):
                 rows.append([(x0 + a.x * cw, y0 + a.y * ch, a.visibility or 0.0, a.presence or 0.0, b.x, b.y, b.z) for a, b in zip(image_lms, world_lms)])
         return len(rows), np.asarray(rows, dtype=np.float64).ravel().tolist()

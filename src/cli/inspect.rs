@@ -9,6 +9,7 @@ use serde_json::json;
 use mimic::body::{BodyJoint, lock_bones};
 use mimic::config::Config;
 use mimic::io::{MotionInput, VideoInfo, read_input, sam3d};
+use mimic::perceive::{Observations, is_observations_file};
 
 use super::Outcome;
 
@@ -32,7 +33,11 @@ pub fn run(args: InspectArgs, config: &Config) -> anyhow::Result<Outcome> {
     }
     let first = &args.inputs[0];
     let is_video = first.extension().and_then(|e| e.to_str()).map(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str())).unwrap_or(false);
-    let report = if is_video { video_report(first)? } else { match read_input(&args.inputs, &input)? {
+    let report = if is_video {
+        video_report(first)?
+    } else if is_observations_file(first) {
+        observations_report(&Observations::read(first)?)
+    } else { match read_input(&args.inputs, &input)? {
         MotionInput::Mocap(m) => {
             let (_, lock) = lock_bones(&m)?;
             let feet_min: Vec<f64> = (0..m.n_frames)
@@ -105,6 +110,44 @@ pub fn run(args: InspectArgs, config: &Config) -> anyhow::Result<Outcome> {
         print_text(&report, 0);
     }
     Ok(Outcome::Pass)
+}
+
+/// What an observation file holds: backend, camera, people per frame, tracks.
+fn observations_report(o: &Observations) -> serde_json::Value {
+    let mut tracks: std::collections::BTreeMap<usize, (usize, usize, usize, f64, f64)> = Default::default();
+    for (f, frame) in o.frames.iter().enumerate() {
+        for p in &frame.people {
+            let Some(id) = p.track_id else { continue };
+            let pelvis = o.keypoint_set.canonical(&p.keypoints_in_camera)[BodyJoint::Pelvis.index()];
+            let e = tracks.entry(id).or_insert((0, f, f, 0.0, 0.0));
+            e.0 += 1;
+            e.2 = f;
+            e.3 += pelvis.norm();
+            e.4 += p.placement_rms_px;
+        }
+    }
+    let per_track: Vec<serde_json::Value> = tracks
+        .iter()
+        .map(|(id, (n, first, last, dist, rms))| {
+            json!({ "track": id, "frames": n, "first_frame": first, "last_frame": last, "pelvis_distance_m_mean": dist / *n as f64, "placement_rms_px_mean": rms / *n as f64 })
+        })
+        .collect();
+    let frames_with_people = o.frames.iter().filter(|f| !f.people.is_empty()).count();
+    json!({
+        "kind": "observations",
+        "backend": o.backend,
+        "keypoint_set": o.keypoint_set,
+        "fps": o.fps,
+        "frames": o.frames.len(),
+        "frames_with_people": frames_with_people,
+        "detections": o.people_count(),
+        "most_people_in_a_frame": o.frames.iter().map(|f| f.people.len()).max().unwrap_or(0),
+        "frame": "camera (OpenCV: x right, y down, z forward), metres",
+        "duration_s": o.frames.last().map(|f| f.time_s).unwrap_or(0.0),
+        "camera": { "image_size_px": [o.image_width_px, o.image_height_px], "focal_length_px": o.intrinsics.focal_px, "principal_point_px": [o.intrinsics.cx_px, o.intrinsics.cy_px] },
+        "untracked_detections": o.frames.iter().flat_map(|f| &f.people).filter(|p| p.track_id.is_none()).count(),
+        "tracks": per_track,
+    })
 }
 
 /// File endings read as video (through ffmpeg, which reads many more by content).

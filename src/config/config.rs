@@ -65,6 +65,10 @@ pub struct PerceiveSection {
     /// full-frame detector never found (frames; default 15; 0 = off): it misses small and
     /// backlit people that a crop finds.
     pub tile_every_frames: usize,
+    /// The detector's confidence in recall crops and tiles (0–1; default 0.5, as the full
+    /// frame: at 0.3 false finds in crops were remembered and searched again, and a flip in
+    /// sports2d_demo grew 70 tracks).
+    pub recall_detection_confidence: f64,
     /// The dump backend's file: a `mimic.observations` or `mimic.sam3d_sequence` `.npz` (default "").
     pub observations: String,
     /// The sam3d backend: SAM 3D Body's checkpoint (`model.ckpt`) and MHR model (`mhr_model.pt`),
@@ -88,6 +92,7 @@ impl Default for PerceiveSection {
             recall_max_age: 15,
             recall_crop_margin: 0.3,
             tile_every_frames: 15,
+            recall_detection_confidence: 0.5,
             observations: String::new(),
             sam3d_checkpoint: String::new(),
             sam3d_mhr_path: String::new(),
@@ -109,11 +114,15 @@ pub struct TrackSection {
     pub max_age: usize,
     /// A detection and a predicted box below this IoU are not matched (default 0.3, SORT's).
     pub iou_threshold: f64,
+    /// After SORT, a track that ends is linked to one starting at most this many frames later
+    /// near where its motion leads, with the same box height (frames; default 60 = 2 s at
+    /// 30 fps: people walking past each other are hidden ~1 s; 0 = off).
+    pub link_max_gap_frames: usize,
 }
 
 impl Default for TrackSection {
     fn default() -> Self {
-        Self { min_hits: 3, max_age: 10, iou_threshold: 0.3 }
+        Self { min_hits: 3, max_age: 10, iou_threshold: 0.3, link_max_gap_frames: 60 }
     }
 }
 

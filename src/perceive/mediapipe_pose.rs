@@ -33,6 +33,7 @@ pub struct MediapipePose {
     intrinsics: Intrinsics,
     min_visibility: f64,
     box_margin: f64,
+    max_people: usize,
     recall_max_age: usize,
     recall_crop_margin: f64,
     tile_every_frames: usize,
@@ -85,6 +86,7 @@ impl MediapipePose {
                         cfg.min_detection_confidence,
                         cfg.min_presence_confidence,
                         cfg.min_tracking_confidence,
+                        cfg.recall_detection_confidence,
                     ))
                 })
                 .map_err(|e| PerceiveError::ModelBuild { reason: e.to_string() })?;
@@ -95,6 +97,7 @@ impl MediapipePose {
             intrinsics,
             min_visibility: cfg.min_landmark_visibility,
             box_margin: cfg.box_margin,
+            max_people: cfg.max_people.max(1),
             recall_max_age: cfg.recall_max_age,
             recall_crop_margin: cfg.recall_crop_margin,
             tile_every_frames: cfg.tile_every_frames,
@@ -128,7 +131,10 @@ impl MediapipePose {
         let clamp = |x1: f64, y1: f64, x2: f64, y2: f64| [x1.max(0.0) as i64, y1.max(0.0) as i64, x2.min(w) as i64, y2.min(h) as i64];
         let mut regions: Vec<[i64; 4]> = Vec::new();
         if self.recall_max_age > 0 {
-            for (b, _) in self.recent.iter().filter(|(b, _)| !found.iter().any(|p| p.bbox.iou(b) >= SAME_PERSON_IOU)) {
+            // the most recently seen first, no more than max_people in all
+            let mut lost: Vec<&(PixelBox, usize)> = self.recent.iter().filter(|(b, _)| !found.iter().any(|p| p.bbox.iou(b) >= SAME_PERSON_IOU)).collect();
+            lost.sort_by_key(|(_, age)| *age);
+            for (b, _) in lost.into_iter().take(self.max_people.saturating_sub(found.len())) {
                 let m = self.recall_crop_margin * (b.x2 - b.x1).max(b.y2 - b.y1);
                 regions.push(clamp(b.x1 - m, b.y1 - m, b.x2 + m, b.y2 + m));
             }
@@ -206,6 +212,7 @@ impl PoseBackend for MediapipePose {
                 None => people.push(p),
             }
         }
+        people.truncate(self.max_people);
         self.remember(&people);
         Ok(people)
     }

@@ -183,3 +183,55 @@ impl Observations {
 pub fn is_observations_file(path: &Path) -> bool {
     open_npz(path).map(|npz| npz.array_names().any(|n| n == "mimic_observations_version")).unwrap_or(false)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Observations {
+        let person = |seed: f64, track: Option<usize>| PersonObservation {
+            bbox: PixelBox { x1: 10.0 + seed, y1: 20.0, x2: 110.0, y2: 300.0 },
+            score: 0.9,
+            keypoints_px: (0..33).map(|i| Vector2::new(i as f64 + seed, 2.0 * i as f64)).collect(),
+            keypoint_confidence: (0..33).map(|i| i as f64 / 33.0).collect(),
+            keypoints_in_camera: (0..33).map(|i| Vector3::new(0.01 * i as f64, -0.02 * i as f64, 3.0 + seed)).collect(),
+            placement_rms_px: 1.5,
+            track_id: track,
+        };
+        Observations {
+            backend: "mediapipe".into(),
+            keypoint_set: KeypointSet::Mediapipe33,
+            intrinsics: Intrinsics { focal_px: 1101.4, cx_px: 480.0, cy_px: 270.0 },
+            image_width_px: 960,
+            image_height_px: 540,
+            fps: 29.97,
+            frames: vec![
+                FrameObservation { time_s: 0.0, people: vec![person(0.0, Some(1)), person(1.0, None)] },
+                FrameObservation { time_s: 0.0334, people: vec![] },
+                FrameObservation { time_s: 0.0667, people: vec![person(2.0, Some(1))] },
+            ],
+        }
+    }
+
+    #[test]
+    fn an_observation_file_reads_back_exactly_what_was_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("obs.npz");
+        let o = sample();
+        o.write(&path).unwrap();
+        assert!(is_observations_file(&path));
+        assert_eq!(Observations::read(&path).unwrap(), o);
+        assert!(!dir.path().join("obs.npz.partial").exists());
+    }
+
+    #[test]
+    fn a_non_finite_keypoint_is_refused_naming_the_key_and_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("obs.npz");
+        let mut o = sample();
+        o.frames[2].people[0].keypoints_in_camera[4].z = f64::NAN;
+        o.write(&path).unwrap();
+        let err = Observations::read(&path).unwrap_err().to_string();
+        assert!(err.contains("keypoints_3d") && err.contains("row 2") && err.contains("obs.npz"), "{err}");
+    }
+}

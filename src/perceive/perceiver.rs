@@ -80,6 +80,13 @@ pub fn run(video: &Path, cfg: &PerceiveSection, paths: &ProjectPaths, progress: 
         frames.push(FrameObservation { time_s: frame.time_s, people });
         progress(frames.len(), total);
     }
+    if frames.len() < total {
+        return Err(PerceiveError::Video(crate::io::IoError::Frame {
+            path: video.to_path_buf(),
+            frame: frames.len(),
+            reason: format!("the video ends after {} of the {total} frames its index lists; it may be truncated; fix: re-encode or re-download it", frames.len()),
+        }));
+    }
     let keypoint_set = backend.as_dyn().keypoint_set();
     let backend_name = backend.as_dyn().name().to_string();
     let (intrinsics, sam3d_sequence) = match backend {

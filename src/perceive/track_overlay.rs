@@ -18,11 +18,12 @@ const FONTS: [&str; 2] = ["/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf"
 const PALETTE: [[u8; 3]; 8] = [[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180], [70, 240, 240], [240, 50, 230]];
 const UNTRACKED: [u8; 3] = [160, 160, 160];
 
-/// Runs SORT on the observations' boxes and writes each person's track id (`None` for
+/// Runs SORT (and the tracklet linking) on the observations' boxes and writes each person's track id (`None` for
 /// detections no confirmed track took).
 pub fn assign_tracks(observations: &mut Observations, cfg: &TrackSection) -> Tracks {
     let boxes: Vec<Vec<PixelBox>> = observations.frames.iter().map(|f| f.people.iter().map(|p| p.bbox).collect()).collect();
-    let tracks = track::run(&boxes, cfg);
+    let mut tracks = track::run(&boxes, cfg);
+    track::link_tracklets(&mut tracks, &boxes, cfg);
     for (frame, assigned) in observations.frames.iter_mut().zip(&tracks.frames) {
         for p in &mut frame.people {
             p.track_id = None;

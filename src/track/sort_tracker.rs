@@ -164,7 +164,7 @@ mod tests {
 
     #[test]
     fn a_track_is_reported_after_min_hits_and_ends_after_max_age() {
-        let cfg = TrackSection { min_hits: 3, max_age: 2, iou_threshold: 0.3 };
+        let cfg = TrackSection { min_hits: 3, max_age: 2, iou_threshold: 0.3, ..TrackSection::default() };
         let mut t = SortTracker::new(&cfg);
         let b = bx(0.0, 0.0, 10.0, 20.0);
         // the first min_hits frames report at once

@@ -14,3 +14,4 @@ mod retarget_ik;
 mod retarget_real;
 mod retarget_continuity;
 mod video_in;
+mod track_video;
