@@ -1,5 +1,6 @@
 //! Command-line front end: one file per subcommand. Raw flags become a plan before any work.
 
+mod bench;
 mod check;
 mod inspect;
 mod retarget;
@@ -10,6 +11,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+pub use bench::BenchArgs;
 pub use check::CheckArgs;
 pub use inspect::InspectArgs;
 pub use retarget::RetargetArgs;
@@ -47,6 +49,8 @@ pub enum Command {
     Check(CheckArgs),
     /// Retarget human motion to the robot; writes g1_motion.csv.
     Retarget(RetargetArgs),
+    /// Benchmarks of whole stages (`mimic bench perceive VIDEO`).
+    Bench(BenchArgs),
     /// Find and track every person in a video; writes observations.npz, tracks.json, overlay.mp4.
     Track(TrackArgs),
 }
@@ -60,5 +64,6 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Check(args) => check::run(args, &config),
         Command::Retarget(args) => retarget::run(args, &config),
         Command::Track(args) => track::run(args, &config),
+        Command::Bench(args) => bench::run(args, &config),
     }
 }

@@ -82,13 +82,14 @@ fn two_walkers_passing_each_other_are_two_tracks() {
 }
 
 #[test]
-fn sports2d_walker_and_acrobat_are_each_one_track_until_the_flip() {
-    // the acrobat's back flip off the box (frames ~185–193) loses him: he comes back as a new
-    // track on landing; the walker is one track over her whole crossing
-    let (t, _, _) = tracked("sports2d_demo.mp4");
+fn sports2d_walker_and_acrobat_are_each_one_track_through_the_flip() {
+    // the acrobat's flip off the box (frames ~185–193) changes his box too fast for IoU; the
+    // free detections through it bridge his track to the one after landing
+    let (t, n, _) = tracked("sports2d_demo.mp4");
     let long = real(&t, 150);
     assert_eq!(long.len(), 2, "{t:?}");
-    assert!(long.iter().any(|s| s.1 <= 5), "the acrobat is tracked from the start: {t:?}");
+    assert_eq!(real(&t, 10).len(), 2, "{t:?}");
+    assert!(long.iter().any(|s| s.1 <= 5 && s.2 + 5 >= n), "the acrobat is tracked from start to end: {t:?}");
 }
 
 #[test]
