@@ -6,6 +6,7 @@
 
 pub mod body;
 pub mod config;
+pub mod ground;
 pub mod io;
 pub mod perceive;
 pub mod project;

@@ -85,6 +85,41 @@ impl BodyJoint {
     }
 }
 
+impl BodyJoint {
+    /// The canonical tree's parent (pelvis is the root).
+    pub fn parent(self) -> Option<BodyJoint> {
+        use BodyJoint::*;
+        Some(match self {
+            Pelvis => return None,
+            Spine | LeftHip | RightHip => Pelvis,
+            Chest => Spine,
+            Neck | LeftShoulder | RightShoulder => Chest,
+            Head => Neck,
+            LeftKnee => LeftHip,
+            RightKnee => RightHip,
+            LeftAnkle => LeftKnee,
+            RightAnkle => RightKnee,
+            LeftHeel | LeftToe => LeftAnkle,
+            RightHeel | RightToe => RightAnkle,
+            LeftElbow => LeftShoulder,
+            RightElbow => RightShoulder,
+            LeftWrist => LeftElbow,
+            RightWrist => RightElbow,
+        })
+    }
+
+    /// A skeleton of exactly the canonical joints (in `ALL` order) and its identity map: the
+    /// rig of sources that give only canonical joints (video pose backends).
+    pub fn skeleton() -> (super::Skeleton, CanonicalMap) {
+        let names = Self::ALL.iter().map(|j| j.name().to_string()).collect();
+        let parents = Self::ALL.iter().map(|j| j.parent().map(BodyJoint::index)).collect();
+        let skeleton = super::Skeleton::new(names, parents).expect("the canonical tree is parent-first");
+        let pairs: Vec<(BodyJoint, &str)> = Self::ALL.iter().map(|j| (*j, j.name())).collect();
+        let map = CanonicalMap::from_names(&skeleton, &pairs).expect("every canonical name exists");
+        (skeleton, map)
+    }
+}
+
 /// Where a source gets one canonical joint from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum JointSource {

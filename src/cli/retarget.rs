@@ -1,12 +1,14 @@
 //! `mimic retarget <input> --out DIR [--format mimic|unitree]`: human motion → G1 trajectory
 //! (`g1_motion.csv`) plus the solver's own figures (`retarget.json`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 
+use mimic::body::HumanMotion;
 use mimic::config::Config;
+use mimic::perceive::{Observations, assign_tracks, from_sam3d_sequence, is_observations_file};
 use mimic::io::g1_csv::{CsvLayout, write_robot_csv};
 use mimic::io::{MotionInput, read_input};
 use mimic::project::ProjectPaths;
@@ -16,7 +18,8 @@ use super::Outcome;
 
 #[derive(Debug, Args)]
 pub struct RetargetArgs {
-    /// Human motion: .bvh, .amc (+ .asf), OMOMO .pt, joint .npy.
+    /// Human motion: .bvh, .amc (+ .asf), OMOMO .pt, joint .npy; or camera-frame observations
+    /// (`mimic track`'s observations.npz, a 3DB sequence .npz): one G1 motion per person in track_<id>/.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// Output folder (default reports/out/<input stem>).
@@ -37,18 +40,59 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
         input.asf = asf.to_string_lossy().into_owned();
     }
     let first = &args.inputs[0];
-    let human = match read_input(&args.inputs, &input)? {
-        MotionInput::Mocap(m) => m,
-        MotionInput::Sam3d(_) => bail!(
-            "{}: SAM 3D Body outputs are camera-space per-frame estimates; they need the world-coordinate stage (tracking, smoothing, root optimisation), which is not built yet; fix: retarget a mocap file (.bvh, .amc, .pt, .npy)",
-            first.display()
-        ),
-    };
     let paths = ProjectPaths::discover()?;
     let robot = RobotConfig::load_named(&paths.robots_dir(), &config.robot.name)?;
     let model = RobotModel::load(&robot)?;
-    let out = mimic::retarget::run(&human, &robot, &model, &config.retarget).with_context(|| format!("retargeting {}", first.display()))?;
-    let dir = args.out.unwrap_or_else(|| paths.root.join("reports/out").join(first.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "retarget".into())));
+    let dir = args.out.clone().unwrap_or_else(|| paths.root.join("reports/out").join(first.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "retarget".into())));
+    // camera-frame observations (any backend's, or a 3DB sequence): one world motion per person
+    let mut obs = if is_observations_file(first) {
+        Observations::read(first)?
+    } else {
+        match read_input(&args.inputs, &input)? {
+            MotionInput::Mocap(human) => {
+                retarget_one(&human, &robot, &model, config, &dir, layout, &args.format, first)?;
+                return Ok(Outcome::Pass);
+            }
+            MotionInput::Sam3d(seq) => from_sam3d_sequence(&seq),
+        }
+    };
+    if obs.frames.iter().flat_map(|f| &f.people).all(|p| p.track_id.is_none()) {
+        assign_tracks(&mut obs, &config.track);
+    }
+    let world = mimic::ground::run(&obs, &config.ground, &first.display().to_string())?;
+    let g = &world.plane;
+    println!(
+        "{}: ground from {} foot points (inlier RMS {:.0} mm): camera {:.2} m up, looking {:.1}° down, roll {:.1}°; {} people",
+        first.display(), g.points, 1000.0 * g.inlier_rms_m, g.camera_height_m, g.camera_pitch_down_rad.to_degrees(), g.camera_roll_rad.to_degrees(), world.people.len()
+    );
+    let mut placements = Vec::new();
+    for person in &world.people {
+        let contact_frames = [0, 1].map(|f| person.contact.iter().filter(|c| c[f] > 0.5).count());
+        println!(
+            "track {}: frames {}–{} ({} interpolated, {} dropped), moved {:+.0} % along its ray onto the ground, root offsets ≤ {:.0} mm, contact L {} R {} frames",
+            person.track_id, person.first_frame, person.first_frame + person.motion.n_frames - 1, person.interpolated_frames, person.dropped_frames,
+            100.0 * person.depth_shift, 1000.0 * person.root_offset_max_m, contact_frames[0], contact_frames[1]
+        );
+        let track_dir = dir.join(format!("track_{}", person.track_id));
+        retarget_one(&person.motion, &robot, &model, config, &track_dir, layout, &args.format, first)?;
+        placements.push(serde_json::json!({
+            "track": person.track_id, "first_frame": person.first_frame, "frames": person.motion.n_frames,
+            "interpolated_frames": person.interpolated_frames, "dropped_frames": person.dropped_frames,
+            "depth_shift": person.depth_shift, "root_offset_max_m": person.root_offset_max_m,
+            "contact_probability": { "left": person.contact.iter().map(|c| c[0]).collect::<Vec<_>>(), "right": person.contact.iter().map(|c| c[1]).collect::<Vec<_>>() },
+        }));
+    }
+    let report = serde_json::json!({ "schema": "mimic.world.v1", "source": first.display().to_string(), "ground": world.plane, "people": placements });
+    let tmp = dir.join(".world.json.partial");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&report)? + "\n").and_then(|_| std::fs::rename(&tmp, dir.join("world.json")))?;
+    println!("wrote {}", dir.join("world.json").display());
+    Ok(Outcome::Pass)
+}
+
+/// Retargets one world-frame motion into `dir` (g1_motion.csv, retarget.json) and prints its figures.
+#[allow(clippy::too_many_arguments)]
+fn retarget_one(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, config: &Config, dir: &Path, layout: CsvLayout, format: &str, first: &Path) -> anyhow::Result<()> {
+    let out = mimic::retarget::run(human, robot, model, &config.retarget).with_context(|| format!("retargeting {}", first.display()))?;
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let csv = dir.join("g1_motion.csv");
     write_robot_csv(&csv, &out.motion, &robot.joints, layout)?;
@@ -74,6 +118,7 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
     if let Some((link, e)) = worst {
         println!("fidelity: largest position error vs the scaled human: {link} mean {:.0} p95 {:.0} max {:.0} mm (retarget.json has every correspondence)", e.mean, e.p95, e.max);
     }
-    println!("wrote {} ({})", csv.display(), args.format);
-    Ok(Outcome::Pass)
+    println!("wrote {} ({format})", csv.display());
+    Ok(())
 }
+

@@ -29,6 +29,71 @@ pub struct Config {
     pub retarget: RetargetSection,
     pub track: TrackSection,
     pub perceive: PerceiveSection,
+    pub ground: GroundSection,
+}
+
+/// World-coordinate motion from camera-frame observations: the ground plane, the people on
+/// it, the contact-aware root optimisation (docs/config.md, docs/world_motion.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GroundSection {
+    /// Tracks shorter than this are not turned into motions (frames; default 15 = 0.5 s at
+    /// 30 fps: shorter tracks are flickers or people passing the frame's edge).
+    pub min_track_frames: usize,
+    /// Gaps in a track up to this long are filled by linear interpolation; a longer gap splits
+    /// it and the longest part is kept (frames; default 10).
+    pub max_gap_frames: usize,
+    /// Plane fit: the Cauchy scale of foot-point residuals (m; default 0.05: stance-foot noise
+    /// is ~2 cm, swing feet are 5–30 cm up) and the body-axis prior's spread (m; default 0.05).
+    pub robust_scale_m: f64,
+    pub up_prior_m: f64,
+    /// A person may be moved along its viewing ray by at most this fraction of its distance to
+    /// stand on the shared ground (default 0.4: the default focal length puts people ~35 % too
+    /// far, FACTS §7).
+    pub max_depth_shift: f64,
+    /// Soft contact: σ_h (m; default 0.05) and the softmax sharpness k (default 10).
+    pub contact_sigma_m: f64,
+    pub contact_softmax_k: f64,
+    /// mimic's extension of the soft contact: w also falls with the foot's horizontal speed,
+    /// σ_v (m/s; default 1.0: a swing toe passes within σ_h of the ground at 3–4 m/s, a stance
+    /// foot seen from video moves ~0.3 m/s; 0 = height only, the paper's form).
+    pub contact_speed_sigma_m_per_s: f64,
+    /// Root optimisation weights (per frame, positions in m): slide (default 100), contact
+    /// (default 100), penetration (default 1000), root acceleration (default 10), the camera
+    /// prior across the viewing ray (default 1) and along it (default 0.25: depth errs twice as
+    /// much, so a quarter of the inverse variance), its floor under full contact (default 0.05).
+    pub slide_weight: f64,
+    pub contact_weight: f64,
+    pub penetration_weight: f64,
+    pub smooth_weight: f64,
+    pub aux_across_view_weight: f64,
+    pub aux_along_view_weight: f64,
+    pub aux_floor: f64,
+    /// Outer iterations (contacts and penetrating points re-found; default 3).
+    pub iterations: usize,
+}
+
+impl Default for GroundSection {
+    fn default() -> Self {
+        Self {
+            min_track_frames: 15,
+            max_gap_frames: 10,
+            robust_scale_m: 0.05,
+            up_prior_m: 0.05,
+            max_depth_shift: 0.4,
+            contact_sigma_m: 0.05,
+            contact_softmax_k: 10.0,
+            contact_speed_sigma_m_per_s: 1.0,
+            slide_weight: 100.0,
+            contact_weight: 100.0,
+            penetration_weight: 1000.0,
+            smooth_weight: 10.0,
+            aux_across_view_weight: 1.0,
+            aux_along_view_weight: 0.25,
+            aux_floor: 0.05,
+            iterations: 3,
+        }
+    }
 }
 
 /// Perception: the pose backend and its settings (docs/config.md).

@@ -64,7 +64,7 @@ impl KeypointSet {
         }
     }
 
-    pub fn len(self) -> usize {
+    pub fn count(self) -> usize {
         match self {
             KeypointSet::Mediapipe33 => 33,
             KeypointSet::Mhr70 => 70,
@@ -162,7 +162,7 @@ mod tests {
         let names = MEDIAPIPE33_NAMES;
         for set in KeypointSet::ALL {
             // each keypoint at x = its index: a joint's x tells which keypoints made it
-            let points: Vec<Vector3<f64>> = (0..set.len()).map(|i| Vector3::new(i as f64, 0.0, 0.0)).collect();
+            let points: Vec<Vector3<f64>> = (0..set.count()).map(|i| Vector3::new(i as f64, 0.0, 0.0)).collect();
             let joints = set.canonical(&points);
             assert_eq!(joints.len(), BodyJoint::ALL.len());
             if set == KeypointSet::Mediapipe33 {

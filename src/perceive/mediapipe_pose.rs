@@ -139,7 +139,7 @@ impl MediapipePose {
                 regions.push(clamp(b.x1 - m, b.y1 - m, b.x2 + m, b.y2 + m));
             }
         }
-        if self.tile_every_frames > 0 && frame.index % self.tile_every_frames == 0 {
+        if self.tile_every_frames > 0 && frame.index.is_multiple_of(self.tile_every_frames) {
             // two tiles of 60 % of the long side, overlapping by 20 %
             if w >= h {
                 regions.extend([clamp(0.0, 0.0, 0.6 * w, h), clamp(0.4 * w, 0.0, w, h)]);

@@ -60,10 +60,11 @@ impl Observations {
 
     /// Writes the file (to a temporary name, then renamed: no partial file on failure).
     pub fn write(&self, path: &Path) -> Result<(), IoError> {
-        let rows: Vec<(usize, usize, &PersonObservation)> =
+        type Row<'a> = (usize, usize, &'a PersonObservation);
+        let rows: Vec<Row> =
             self.frames.iter().enumerate().flat_map(|(f, fr)| fr.people.iter().enumerate().map(move |(i, p)| (f, i, p))).collect();
-        let (n, k) = (rows.len(), self.keypoint_set.len());
-        let col = |f: &dyn Fn(&(usize, usize, &PersonObservation)) -> Vec<f64>, shape: &[usize]| {
+        let (n, k) = (rows.len(), self.keypoint_set.count());
+        let col = |f: &dyn Fn(&Row) -> Vec<f64>, shape: &[usize]| {
             let mut full = vec![n];
             full.extend_from_slice(shape);
             NpArray::new(full, rows.iter().flat_map(f).collect())
@@ -135,7 +136,7 @@ impl Observations {
         let frame_time_s = take("frame_time_s", &[], Some(n_frames))?;
         let frame_index = take("frame_index", &[], None)?;
         let n = frame_index.len();
-        let kp = keypoint_set.len();
+        let kp = keypoint_set.count();
         let person_index = take("person_index", &[], Some(n))?;
         let track_id = take("track_id", &[], Some(n))?;
         let bbox = take("bbox", &[4], Some(n))?;
@@ -144,7 +145,7 @@ impl Observations {
         let k2 = take("keypoints_2d", &[kp, 2], Some(n))?;
         let conf = take("keypoint_confidence", &[kp], Some(n))?;
         let k3 = take("keypoints_3d", &[kp, 3], Some(n))?;
-        if !(fps > 0.0) || size.iter().any(|&s| s < 1.0) || !(k[0] > 0.0) {
+        if fps <= 0.0 || size.iter().any(|&s| s < 1.0) || k[0] <= 0.0 {
             return Err(content(format!("fps ({fps}), image_size ({size:?}) and the focal length ({}) must be positive", k[0])));
         }
         let mut frames: Vec<FrameObservation> = frame_time_s.iter().map(|&t| FrameObservation { time_s: t, people: Vec::new() }).collect();

@@ -106,7 +106,8 @@ impl PoseBackend for Sam3dPose {
 
     fn observe(&mut self, frame: &VideoFrame) -> Result<Vec<PersonObservation>, PerceiveError> {
         let fail = |reason: String| PerceiveError::Frame { video: self.video.clone(), frame: frame.index, backend: "sam3d".into(), reason };
-        let people: Vec<BTreeMap<String, (Vec<usize>, Vec<f64>)>> = Python::attach(|py| {
+        type PersonArrays = BTreeMap<String, (Vec<usize>, Vec<f64>)>;
+        let people: Vec<PersonArrays> = Python::attach(|py| {
             let rgb = PyBytes::new(py, &frame.rgb);
             self.estimator.bind(py).call_method1("detect", (rgb, frame.width, frame.height)).and_then(|r| r.extract())
         })
