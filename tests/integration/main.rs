@@ -15,3 +15,4 @@ mod retarget_real;
 mod retarget_continuity;
 mod video_in;
 mod track_video;
+mod world_video;
