@@ -47,25 +47,23 @@ class PoseEstimator:
         from mediapipe.tasks.python import BaseOptions, vision
 
         self._mp = mp
-        options = vision.PoseLandmarkerOptions(
-            base_options=BaseOptions(model_asset_path=ensure_bundle(model_dir)),
-            running_mode=vision.RunningMode.VIDEO,
-            num_poses=int(max_people),
-            min_pose_detection_confidence=float(min_detection_confidence),
-            min_pose_presence_confidence=float(min_presence_confidence),
-            min_tracking_confidence=float(min_tracking_confidence),
-        )
-        self._landmarker = vision.PoseLandmarker.create_from_options(options)
+        bundle = ensure_bundle(model_dir)
+
+        def landmarker(mode, detection_confidence, **extra):
+            options = vision.PoseLandmarkerOptions(
+                base_options=BaseOptions(model_asset_path=bundle),
+                running_mode=mode,
+                num_poses=int(max_people),
+                min_pose_detection_confidence=float(detection_confidence),
+                min_pose_presence_confidence=float(min_presence_confidence),
+                **extra,
+            )
+            return vision.PoseLandmarker.create_from_options(options)
+
+        self._landmarker = landmarker(vision.RunningMode.VIDEO, min_detection_confidence, min_tracking_confidence=float(min_tracking_confidence))
         # a second, IMAGE-mode landmarker for crops of the frame (people the tracked full-frame
         # pass lost or never found: its detector misses small and backlit people)
-        crop_options = vision.PoseLandmarkerOptions(
-            base_options=BaseOptions(model_asset_path=ensure_bundle(model_dir)),
-            running_mode=vision.RunningMode.IMAGE,
-            num_poses=int(max_people),
-            min_pose_detection_confidence=float(crop_detection_confidence),
-            min_pose_presence_confidence=float(min_presence_confidence),
-        )
-        self._crop_landmarker = vision.PoseLandmarker.create_from_options(crop_options)
+        self._crop_landmarker = landmarker(vision.RunningMode.IMAGE, crop_detection_confidence)
         self._last_ms = -1
 
     def detect(self, rgb, width, height, time_s):

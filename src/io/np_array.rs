@@ -91,3 +91,17 @@ pub fn write_npz<W: Write + Seek>(writer: W, arrays: &[(String, NpArray)], int_k
     }
     Ok(())
 }
+
+/// Writes an `.npz` file atomically: to `<name>.npz.partial`, then renamed (no partial file on
+/// failure).
+pub fn write_npz_file(path: &Path, arrays: &[(String, NpArray)], int_keys: &[&str]) -> Result<(), IoError> {
+    let werr = |e: std::io::Error| IoError::Write { path: path.to_path_buf(), reason: e.to_string() };
+    let tmp = path.with_extension("npz.partial");
+    let file = std::fs::File::create(&tmp).map_err(werr)?;
+    let result = write_npz(std::io::BufWriter::new(file), arrays, int_keys).and_then(|_| std::fs::rename(&tmp, path));
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(werr(e));
+    }
+    Ok(())
+}

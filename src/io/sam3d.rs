@@ -11,7 +11,7 @@ use std::path::Path;
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
-use super::np_array::{NpArray, open_npz, read_npz_all, write_npz};
+use super::np_array::{NpArray, open_npz, read_npz_all, write_npz_file};
 use super::IoError;
 use crate::body::{HumanMotion, mhr};
 
@@ -247,7 +247,6 @@ impl Sam3dSequence {
     /// Writes the sequence (to a temporary name, then renamed: no partial file on failure).
     pub fn write(&self, path: &Path) -> Result<(), IoError> {
         let n = self.detections.len();
-        let werr = |e: std::io::Error| IoError::Write { path: path.to_path_buf(), reason: e.to_string() };
         let col = |f: &dyn Fn(&Sam3dDetection) -> f64| NpArray::new(vec![n], self.detections.iter().map(f).collect());
         let mut arrays = vec![
             ("mimic_sam3d_sequence_version".to_string(), NpArray::new(vec![1], vec![SEQUENCE_VERSION as f64])),
@@ -275,14 +274,7 @@ impl Sam3dSequence {
             full.extend(shape);
             arrays.push((key, NpArray::new(full, data)));
         }
-        let tmp = path.with_extension("npz.partial");
-        let file = std::fs::File::create(&tmp).map_err(werr)?;
-        let result = write_npz(std::io::BufWriter::new(file), &arrays, &INT_KEYS).and_then(|_| std::fs::rename(&tmp, path));
-        if let Err(e) = result {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(werr(e));
-        }
-        Ok(())
+        write_npz_file(path, &arrays, &INT_KEYS)
     }
 
     /// Detections grouped by track (or by person index when untracked), in frame order.

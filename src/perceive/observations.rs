@@ -9,7 +9,7 @@ use nalgebra::{Vector2, Vector3};
 
 use super::{Intrinsics, KeypointSet};
 use crate::io::IoError;
-use crate::io::np_array::{NpArray, open_npz, read_npz_all, write_npz};
+use crate::io::np_array::{NpArray, open_npz, read_npz_all, write_npz_file};
 use crate::track::PixelBox;
 
 /// Version number stored in `mimic_observations_version`.
@@ -88,15 +88,7 @@ impl Observations {
             ("keypoint_confidence".into(), col(&|r| r.2.keypoint_confidence.clone(), &[k])),
             ("keypoints_3d".into(), col(&|r| r.2.keypoints_in_camera.iter().flat_map(|p| [p.x, p.y, p.z]).collect(), &[k, 3])),
         ];
-        let werr = |e: std::io::Error| IoError::Write { path: path.to_path_buf(), reason: e.to_string() };
-        let tmp = path.with_extension("npz.partial");
-        let file = std::fs::File::create(&tmp).map_err(werr)?;
-        let result = write_npz(std::io::BufWriter::new(file), &arrays, &INT_KEYS).and_then(|_| std::fs::rename(&tmp, path));
-        if let Err(e) = result {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(werr(e));
-        }
-        Ok(())
+        write_npz_file(path, &arrays, &INT_KEYS)
     }
 
     /// Reads an observation file, checking every key's shape and every value's finiteness.
