@@ -50,7 +50,7 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
     } else {
         match read_input(&args.inputs, &input)? {
             MotionInput::Mocap(human) => {
-                retarget_one(&human, &robot, &model, config, &dir, layout, &args.format, first)?;
+                retarget_one(&human, None, &robot, &model, config, &dir, layout, &args.format, first)?;
                 return Ok(Outcome::Pass);
             }
             MotionInput::Sam3d(seq) => from_sam3d_sequence(&seq),
@@ -74,7 +74,7 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
             100.0 * person.depth_shift, 1000.0 * person.root_offset_max_m, contact_frames[0], contact_frames[1]
         );
         let track_dir = dir.join(format!("track_{}", person.track_id));
-        retarget_one(&person.motion, &robot, &model, config, &track_dir, layout, &args.format, first)?;
+        retarget_one(&person.motion, Some(&person.contact), &robot, &model, config, &track_dir, layout, &args.format, first)?;
         placements.push(serde_json::json!({
             "track": person.track_id, "first_frame": person.first_frame, "frames": person.motion.n_frames,
             "interpolated_frames": person.interpolated_frames, "dropped_frames": person.dropped_frames,
@@ -89,10 +89,10 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
     Ok(Outcome::Pass)
 }
 
-/// Retargets one world-frame motion into `dir` (g1_motion.csv, retarget.json) and prints its figures.
+/// Retargets one world-frame motion (its contacts given, or detected) into `dir` (g1_motion.csv, retarget.json) and prints its figures.
 #[allow(clippy::too_many_arguments)]
-fn retarget_one(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, config: &Config, dir: &Path, layout: CsvLayout, format: &str, first: &Path) -> anyhow::Result<()> {
-    let out = mimic::retarget::run(human, robot, model, &config.retarget).with_context(|| format!("retargeting {}", first.display()))?;
+fn retarget_one(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, robot: &RobotConfig, model: &RobotModel, config: &Config, dir: &Path, layout: CsvLayout, format: &str, first: &Path) -> anyhow::Result<()> {
+    let out = mimic::retarget::run_with_contacts(human, contacts, robot, model, &config.retarget).with_context(|| format!("retargeting {}", first.display()))?;
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let csv = dir.join("g1_motion.csv");
     write_robot_csv(&csv, &out.motion, &robot.joints, layout)?;

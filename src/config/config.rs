@@ -202,6 +202,10 @@ pub struct RetargetSection {
     pub contact_speed_m_per_s: f64,
     /// Contacts shorter than this are dropped (frames; default 3 at 30 fps = 0.1 s).
     pub min_contact_frames: usize,
+    /// Where contacts are given (video: the world stage's soft contacts), a foot is in contact
+    /// above this probability (default 0.25: both feet down share p ≈ 0.5 each, so a planted
+    /// foot beside another stays planted; a foot in the air is ≈ 0).
+    pub given_contact_threshold: f64,
     /// Frames over which a planted foot's target blends into the human's swing (default 4).
     pub plant_blend_frames: usize,
     /// A contact whose human foot turns by at least this is a pivot: the plant turns with the
@@ -310,6 +314,7 @@ impl Default for RetargetSection {
             contact_height_m: 0.03,
             contact_speed_m_per_s: 0.4,
             min_contact_frames: 3,
+            given_contact_threshold: 0.25,
             plant_blend_frames: 4,
             plant_pivot_min_turn_rad: 0.26,
             foot_weight: 1000.0,

@@ -100,9 +100,22 @@ fn intervals(flags: &[bool], min_len: usize) -> Vec<(usize, usize)> {
 }
 
 impl HumanTargets {
+    /// Targets with contacts found from the feet's heights and speeds.
     pub fn build(m: &HumanMotion, cfg: &RetargetSection) -> Result<Self, RetargetError> {
+        Self::build_with_contacts(m, cfg, None)
+    }
+
+    /// Targets; `given` (per frame, the left and right foot's contact probability, e.g. the
+    /// world stage's soft contacts) replaces the contact detection: a foot is in contact where
+    /// its probability exceeds `cfg.given_contact_threshold`.
+    pub fn build_with_contacts(m: &HumanMotion, cfg: &RetargetSection, given: Option<&[[f64; 2]]>) -> Result<Self, RetargetError> {
         use BodyJoint::*;
         let n = m.n_frames;
+        if let Some(g) = given
+            && g.len() != n
+        {
+            return Err(RetargetError::Input { reason: format!("{} contact probabilities for {n} frames", g.len()) });
+        }
         if n < 2 {
             return Err(RetargetError::Input { reason: format!("the motion has {n} frame(s); retargeting needs at least 2") });
         }
@@ -171,7 +184,10 @@ impl HumanTargets {
         }
         let floor_z = crate::body::median(&mut stance).unwrap_or(guess);
         let feet = [0, 1].map(|s| {
-            let flags: Vec<bool> = (0..n).map(|f| low[s][f] - floor_z < cfg.contact_height_m && speed[s][f] < cfg.contact_speed_m_per_s).collect();
+            let flags: Vec<bool> = match given {
+                Some(g) => g.iter().map(|p| p[s] > cfg.given_contact_threshold).collect(),
+                None => (0..n).map(|f| low[s][f] - floor_z < cfg.contact_height_m && speed[s][f] < cfg.contact_speed_m_per_s).collect(),
+            };
             let contacts = intervals(&flags, cfg.min_contact_frames.max(1));
             let mut in_contact = vec![false; n];
             for (a, b) in &contacts {
@@ -186,6 +202,47 @@ impl HumanTargets {
 #[cfg(test)]
 mod tests {
     use super::intervals;
+
+    /// A person standing still on the floor for 30 frames (canonical skeleton): detection finds
+    /// both feet down throughout; given contacts that lift the left foot for frames 0–9 win.
+    #[test]
+    fn given_contacts_replace_the_detected_ones() {
+        use crate::body::{BodyJoint, HumanMotion};
+        use nalgebra::Vector3;
+        let (skeleton, canonical) = BodyJoint::skeleton();
+        let pose: Vec<Vector3<f64>> = BodyJoint::ALL
+            .iter()
+            .map(|j| {
+                let side = if j.name().starts_with("left") { 0.1 } else if j.name().starts_with("right") { -0.1 } else { 0.0 };
+                let (x, z) = match j {
+                    BodyJoint::Pelvis => (0.0, 0.95),
+                    BodyJoint::Spine => (0.0, 1.1),
+                    BodyJoint::Chest => (0.0, 1.3),
+                    BodyJoint::Neck => (0.0, 1.5),
+                    BodyJoint::Head => (0.0, 1.65),
+                    BodyJoint::LeftHip | BodyJoint::RightHip => (0.0, 0.92),
+                    BodyJoint::LeftKnee | BodyJoint::RightKnee => (0.02, 0.5),
+                    BodyJoint::LeftAnkle | BodyJoint::RightAnkle => (0.0, 0.08),
+                    BodyJoint::LeftHeel | BodyJoint::RightHeel => (-0.05, 0.0),
+                    BodyJoint::LeftToe | BodyJoint::RightToe => (0.15, 0.0),
+                    BodyJoint::LeftShoulder | BodyJoint::RightShoulder => (0.0, 1.45),
+                    BodyJoint::LeftElbow | BodyJoint::RightElbow => (0.0, 1.15),
+                    BodyJoint::LeftWrist | BodyJoint::RightWrist => (0.0, 0.9),
+                };
+                let wide = if matches!(j, BodyJoint::LeftShoulder | BodyJoint::RightShoulder | BodyJoint::LeftElbow | BodyJoint::RightElbow | BodyJoint::LeftWrist | BodyJoint::RightWrist) { 1.8 } else { 1.0 };
+                Vector3::new(x, side * wide, z)
+            })
+            .collect();
+        let n = 30;
+        let motion = HumanMotion { skeleton, fps: 30.0, n_frames: n, positions: pose.iter().cycle().take(n * pose.len()).copied().collect(), rotations: None, canonical, kind: "test".into() };
+        let cfg = crate::config::RetargetSection::default();
+        let detected = super::HumanTargets::build(&motion, &cfg).unwrap();
+        assert_eq!(detected.feet[0].contacts, vec![(0, n - 1)]);
+        let given: Vec<[f64; 2]> = (0..n).map(|f| [if f < 10 { 0.0 } else { 0.5 }, 0.5]).collect();
+        let t = super::HumanTargets::build_with_contacts(&motion, &cfg, Some(&given)).unwrap();
+        assert_eq!((t.feet[0].contacts.clone(), t.feet[1].contacts.clone()), (vec![(10, n - 1)], vec![(0, n - 1)]));
+        assert!(super::HumanTargets::build_with_contacts(&motion, &cfg, Some(&given[..5])).is_err());
+    }
 
     #[test]
     fn short_contacts_are_dropped_and_short_gaps_filled() {

@@ -28,7 +28,7 @@ pub use hull_cache::HullCache;
 pub use human_targets::{HumanFoot, HumanTargets};
 pub use ik_solver::{IkOutcome, IkSolver, IkState, IkTask, StepConstraint, StepConstraints};
 pub use retarget_error::RetargetError;
-pub use retargeter::{RetargetOutput, RetargetStats, run};
+pub use retargeter::{RetargetOutput, RetargetStats, run, run_with_contacts};
 pub use self_collision::{CollisionSummary, ProxyGap, SelfCollisionModel};
 pub use stage1_hold::{HeldPoint, Stage1Hold};
 pub use tree_cholesky::{NotATree, TreeCholesky};

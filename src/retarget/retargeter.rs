@@ -97,11 +97,17 @@ pub struct RetargetOutput {
 }
 
 pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &RetargetSection) -> Result<RetargetOutput, RetargetError> {
+    run_with_contacts(human, None, robot, model, cfg)
+}
+
+/// `run` with the human's foot contacts given (per frame, left and right probability: the
+/// world stage's soft contacts) instead of detected.
+pub fn run_with_contacts(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, robot: &RobotConfig, model: &RobotModel, cfg: &RetargetSection) -> Result<RetargetOutput, RetargetError> {
     let t0 = Instant::now();
     human.check_finite().map_err(|e| RetargetError::Input { reason: e.to_string() })?;
     // ---- targets: human frames and contacts, the robot's geometry, the contact plan, every
     // frame's tasks
-    let targets = HumanTargets::build(human, cfg)?;
+    let targets = HumanTargets::build_with_contacts(human, cfg, contacts)?;
     let meshes = CollisionMeshes::load(robot)?;
     let dims = RobotDims::measure(model, robot, &meshes)?;
     let plan = TaskPlan::build(human, &targets, &dims, robot, model, cfg)?;
