@@ -10,6 +10,7 @@ pub mod ground;
 pub mod io;
 pub mod perceive;
 pub mod project;
+pub mod recon;
 pub mod retarget;
 pub mod robot;
 pub mod sim;

@@ -30,6 +30,19 @@ pub enum BenchWhat {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// World-motion reconstruction on real mocap through a virtual camera and a degradation
+    /// like real 3DB output: W-MPJPE100, WA-MPJPE100, RTE, jitter, foot sliding, penetration,
+    /// per ablation stage (docs/metrics.md).
+    Recon {
+        /// Mocap clips (BVH, ASF/AMC; default every clip in the shared data's mocap folder).
+        clips: Vec<PathBuf>,
+        /// Seed of the degradation.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Also write the figures as JSON here.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -38,10 +51,69 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 pub fn run(args: BenchArgs, config: &Config) -> anyhow::Result<Outcome> {
-    let BenchWhat::Perceive { videos, repeat } = args.what;
+    match args.what {
+        BenchWhat::Perceive { videos, repeat } => perceive(&videos, repeat, config),
+        BenchWhat::Recon { clips, seed, json } => recon(clips, seed, json, config),
+    }
+}
+
+/// The shared mocap clips (BVH, AMC), sorted.
+fn shared_mocap(paths: &ProjectPaths) -> anyhow::Result<Vec<PathBuf>> {
+    let root = paths.shared_data().ok_or_else(|| anyhow::anyhow!("the shared data folder is missing; fix: name clips, or set MIMIC_SHARED_DATA"))?.join("mocap");
+    let mut clips = Vec::new();
+    for dir in std::fs::read_dir(&root)?.flatten() {
+        for f in std::fs::read_dir(dir.path())?.flatten() {
+            let p = f.path();
+            if matches!(p.extension().and_then(|e| e.to_str()), Some("bvh") | Some("amc")) {
+                clips.push(p);
+            }
+        }
+    }
+    clips.sort();
+    Ok(clips)
+}
+
+fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, config: &Config) -> anyhow::Result<Outcome> {
+    let paths = ProjectPaths::discover()?;
+    let clips = if clips.is_empty() { shared_mocap(&paths)? } else { clips };
+    println!("{:<28} {:>6} {:<10} {:>9} {:>9} {:>7} {:>13} {:>11} {:>8}", "clip", "frames", "stage", "W-MPJPE", "WA-MPJPE", "RTE %", "jitter/truth", "slide mm/f", "pen mm");
+    let mut rows = Vec::new();
+    for clip in &clips {
+        let truth = match mimic::io::read_input(std::slice::from_ref(clip), &config.input)? {
+            mimic::io::MotionInput::Mocap(m) => m,
+            mimic::io::MotionInput::Sam3d(_) => anyhow::bail!("{}: not a mocap clip; fix: name BVH or ASF/AMC files", clip.display()),
+        };
+        let name = clip.file_stem().map(|s| s.to_string_lossy().replace("dataset-1_", "").replace("_normal_001", "")).unwrap_or_default();
+        let row = mimic::recon::run(&name, &truth, &config.ground, &config.recon, seed)?;
+        for (stage, m) in &row.stages {
+            println!(
+                "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>11.2} {:>8.2}",
+                name, row.frames, stage, m.w_mpjpe100_mm, m.wa_mpjpe100_mm, m.rte_percent, m.jitter_10m_s3, m.truth_jitter_10m_s3, m.foot_sliding_mm_per_frame, m.penetration_mean_mm
+            );
+        }
+        rows.push(row);
+    }
+    println!("mean over {} clips:", rows.len());
+    for (k, (stage, _, _)) in mimic::recon::STAGES.iter().enumerate() {
+        let mean = |f: &dyn Fn(&mimic::recon::ReconMetrics) -> f64| rows.iter().map(|r| f(&r.stages[k].1)).sum::<f64>() / rows.len().max(1) as f64;
+        println!(
+            "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>11.2} {:>8.2}",
+            "", "", stage, mean(&|m| m.w_mpjpe100_mm), mean(&|m| m.wa_mpjpe100_mm), mean(&|m| m.rte_percent), mean(&|m| m.jitter_10m_s3), mean(&|m| m.truth_jitter_10m_s3), mean(&|m| m.foot_sliding_mm_per_frame), mean(&|m| m.penetration_mean_mm)
+        );
+    }
+    let frames: usize = rows.iter().map(|r| r.frames).sum();
+    let secs: f64 = rows.iter().map(|r| r.world_s).sum();
+    println!("world stage (segments, ground, locking, root optimisation): {:.0} frames/s over {frames} frames (seed {seed})", frames as f64 / secs.max(1e-9));
+    if let Some(path) = json {
+        std::fs::write(&path, serde_json::to_string_pretty(&serde_json::json!({ "schema": "mimic.recon.v1", "seed": seed, "clips": rows }))? + "\n")?;
+    }
+    Ok(Outcome::Pass)
+}
+
+fn perceive(videos: &[PathBuf], repeat: usize, config: &Config) -> anyhow::Result<Outcome> {
     let paths = ProjectPaths::discover()?;
     println!("{:<44} {:>6} {:>9} {:>7} {:>12} {:>12} {:>7}", "video", "frames", "size", "people", "decode fps", "+pose fps", "ratio");
-    for video in &videos {
+    for video in videos {
         let (mut decode, mut full) = (Vec::new(), Vec::new());
         let mut people_per_frame = 0.0;
         let mut size = String::new();

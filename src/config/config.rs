@@ -30,6 +30,63 @@ pub struct Config {
     pub track: TrackSection,
     pub perceive: PerceiveSection,
     pub ground: GroundSection,
+    pub recon: ReconSection,
+}
+
+/// The reconstruction benchmark's virtual camera and degradation (`mimic bench recon`;
+/// defaults follow the error profile of real 3DB output, FACTS §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReconSection {
+    /// Camera distance from the mean pelvis, across the travel (m; default 4) and height (m; 1.4).
+    pub camera_distance_m: f64,
+    pub camera_height_m: f64,
+    /// Slow per-joint bias across the ray (m; trunk 0.030, legs 0.036, arms 0.055: FACTS §7's
+    /// slow RMS), its time scale (s; 0.4) and its factor along depth (2).
+    pub trunk_bias_m: f64,
+    pub leg_bias_m: f64,
+    pub arm_bias_m: f64,
+    pub bias_time_s: f64,
+    pub depth_factor: f64,
+    /// White jitter per joint (m; trunk 0.015, legs 0.025, arms 0.035: FACTS §7's white RMS).
+    pub trunk_jitter_m: f64,
+    pub leg_jitter_m: f64,
+    pub arm_jitter_m: f64,
+    /// Root depth: slow drift (fraction of distance; 0.02 over 1 s) plus white (0.008).
+    pub depth_drift_sigma: f64,
+    pub depth_drift_time_s: f64,
+    pub depth_white_sigma: f64,
+    /// Shared bone-scale wobble (fraction; 0.015 over 0.5 s: two thirds of 3DB's 1.6–3 % CV).
+    pub scale_sigma: f64,
+    pub scale_time_s: f64,
+    /// Shank length lost (fraction; 0.13: 3DB's shanks came out 13 % short).
+    pub shank_shortening: f64,
+    /// Frames with one elbow or wrist 150–250 mm off (fraction; 0.02).
+    pub outlier_rate: f64,
+}
+
+impl Default for ReconSection {
+    fn default() -> Self {
+        Self {
+            camera_distance_m: 4.0,
+            camera_height_m: 1.4,
+            trunk_bias_m: 0.030,
+            leg_bias_m: 0.036,
+            arm_bias_m: 0.055,
+            bias_time_s: 0.4,
+            depth_factor: 2.0,
+            trunk_jitter_m: 0.015,
+            leg_jitter_m: 0.025,
+            arm_jitter_m: 0.035,
+            depth_drift_sigma: 0.02,
+            depth_drift_time_s: 1.0,
+            depth_white_sigma: 0.008,
+            scale_sigma: 0.015,
+            scale_time_s: 0.5,
+            shank_shortening: 0.13,
+            outlier_rate: 0.02,
+        }
+    }
 }
 
 /// World-coordinate motion from camera-frame observations: the ground plane, the people on
@@ -61,7 +118,9 @@ pub struct GroundSection {
     /// Root optimisation weights (per frame, positions in m): slide (default 100), contact
     /// (default 100), penetration (default 1000), root acceleration (default 10), the camera
     /// prior across the viewing ray (default 1) and along it (default 0.25: depth errs twice as
-    /// much, so a quarter of the inverse variance), its floor under full contact (default 0.05).
+    /// much, so a quarter of the inverse variance), its floor under full contact (default 0.5:
+    /// the camera still sees the root while a foot is down; at 0.05 the smoothing pulled a
+    /// clean mocap root 48 mm off on average in `mimic bench recon`, at 0.5 33 mm).
     pub slide_weight: f64,
     pub contact_weight: f64,
     pub penetration_weight: f64,
@@ -71,6 +130,9 @@ pub struct GroundSection {
     pub aux_floor: f64,
     /// Outer iterations (contacts and penetrating points re-found; default 3).
     pub iterations: usize,
+    /// Ablation switches (default true): lock bone lengths per track; run the root optimisation.
+    pub lock_bones: bool,
+    pub optimise_root: bool,
 }
 
 impl Default for GroundSection {
@@ -90,8 +152,10 @@ impl Default for GroundSection {
             smooth_weight: 10.0,
             aux_across_view_weight: 1.0,
             aux_along_view_weight: 0.25,
-            aux_floor: 0.05,
+            aux_floor: 0.5,
             iterations: 3,
+            lock_bones: true,
+            optimise_root: true,
         }
     }
 }

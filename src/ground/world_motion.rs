@@ -63,8 +63,9 @@ pub fn run(obs: &Observations, cfg: &GroundSection, source_name: &str) -> Result
     let mut people = Vec::with_capacity(segments.len());
     for (seg, shift) in segments.into_iter().zip(shifts) {
         let motion = world_motion(&seg, &world_from_camera, obs)?;
-        let (mut motion, _) = lock_bones(&motion)?;
-        let super::RootSolution { offsets, contact } = ground_root(&motion, &camera_in_world.coords, &weights).ok_or_else(|| GroundError::Solve { source_name: source_name.into(), reason: format!("track {}", seg.track_id) })?;
+        let mut motion = if cfg.lock_bones { lock_bones(&motion)?.0 } else { motion };
+        let super::RootSolution { offsets, contact } =
+            ground_root(&motion, &camera_in_world.coords, &weights, cfg.optimise_root).ok_or_else(|| GroundError::Solve { source_name: source_name.into(), reason: format!("track {}", seg.track_id) })?;
         let n = motion.n_joints();
         for (f, d) in offsets.iter().enumerate() {
             for p in &mut motion.positions[f * n..(f + 1) * n] {
@@ -193,13 +194,20 @@ fn world_motion(seg: &Segment, world_from_camera: &Isometry3<f64>, obs: &Observa
 }
 
 /// Phase 5: the root optimisation on a world motion; returns the offsets and the contacts.
-fn ground_root(motion: &HumanMotion, camera_in_world: &Vector3<f64>, w: &GroundWeights) -> Option<super::RootSolution> {
+/// With `optimise` false (the ablation), zero offsets and the contacts as seen.
+fn ground_root(motion: &HumanMotion, camera_in_world: &Vector3<f64>, w: &GroundWeights, optimise: bool) -> Option<super::RootSolution> {
     let n = motion.n_joints();
     let at = |f: usize, j: BodyJoint| motion.positions[f * n + j.index()];
     let root: Vec<Vector3<f64>> = (0..motion.n_frames).map(|f| at(f, BodyJoint::Pelvis)).collect();
     let feet: Vec<[Vec<Vector3<f64>>; 2]> = (0..motion.n_frames).map(|f| FEET.map(|side| side.iter().map(|j| at(f, *j)).collect())).collect();
     let view: Vec<Vector3<f64>> = root.iter().map(|r| r - camera_in_world).collect();
-    optimise_root(&RootProblem { root: &root, feet: &feet, view: &view }, w)
+    let problem = RootProblem { root: &root, feet: &feet, view: &view };
+    if !optimise {
+        let offsets = vec![Vector3::zeros(); root.len()];
+        let contact = super::contacts(&problem, &offsets, w);
+        return Some(super::RootSolution { offsets, contact });
+    }
+    optimise_root(&problem, w)
 }
 
 fn weights(cfg: &GroundSection, dt_s: f64) -> GroundWeights {

@@ -13,6 +13,9 @@ pub enum KeypointSet {
     Mediapipe33,
     /// SAM 3D Body's MHR70 keypoints.
     Mhr70,
+    /// The 21 canonical joints themselves (`BodyJoint::ALL` order): synthetic observations
+    /// made from mocap (`mimic bench recon`).
+    Canonical21,
 }
 
 /// mediapipe Pose landmark names in index order.
@@ -36,6 +39,12 @@ pub const MHR70_BONES: [(usize, usize); 18] = [
     (13, 15), (17, 15), (10, 12), (12, 14), (14, 20), (14, 18), (20, 18),
 ];
 
+/// Bones drawn in overlays (canonical indices: the canonical tree).
+pub const CANONICAL21_BONES: [(usize, usize); 20] =
+    [(0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (0, 6), (5, 7), (6, 8), (7, 9), (8, 10), (9, 11), (10, 12), (9, 13), (10, 14), (2, 15), (2, 16), (15, 17), (16, 18), (17, 19), (18, 20)];
+/// Identity indices (each canonical joint is its own keypoint).
+const CANONICAL21_INDEX: [usize; 21] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20];
+
 /// How a canonical joint is made from native keypoints: the mean of `Mean`, or a point on the
 /// segment a→b at fraction t (for spine and chest, which neither set has).
 enum Source {
@@ -44,12 +53,13 @@ enum Source {
 }
 
 impl KeypointSet {
-    pub const ALL: [KeypointSet; 2] = [KeypointSet::Mediapipe33, KeypointSet::Mhr70];
+    pub const ALL: [KeypointSet; 3] = [KeypointSet::Mediapipe33, KeypointSet::Mhr70, KeypointSet::Canonical21];
 
     pub fn code(self) -> i64 {
         match self {
             KeypointSet::Mediapipe33 => 1,
             KeypointSet::Mhr70 => 2,
+            KeypointSet::Canonical21 => 3,
         }
     }
 
@@ -61,6 +71,7 @@ impl KeypointSet {
         match self {
             KeypointSet::Mediapipe33 => "mediapipe33",
             KeypointSet::Mhr70 => "mhr70",
+            KeypointSet::Canonical21 => "canonical21",
         }
     }
 
@@ -68,6 +79,7 @@ impl KeypointSet {
         match self {
             KeypointSet::Mediapipe33 => 33,
             KeypointSet::Mhr70 => 70,
+            KeypointSet::Canonical21 => BodyJoint::ALL.len(),
         }
     }
 
@@ -75,6 +87,7 @@ impl KeypointSet {
         match self {
             KeypointSet::Mediapipe33 => &MEDIAPIPE33_BONES,
             KeypointSet::Mhr70 => &MHR70_BONES,
+            KeypointSet::Canonical21 => &CANONICAL21_BONES,
         }
     }
 
@@ -122,6 +135,7 @@ impl KeypointSet {
                 LeftWrist => Mean(&[15]),
                 RightWrist => Mean(&[16]),
             },
+            KeypointSet::Canonical21 => Mean(&CANONICAL21_INDEX[joint as usize..joint as usize + 1]),
             KeypointSet::Mhr70 => match joint {
                 Pelvis => Mean(&[9, 10]),
                 Spine => Between { a: &[9, 10], b: &[69], t: 1.0 / 3.0 },

@@ -1,0 +1,123 @@
+//! The reconstruction benchmark on real mocap: a clip is seen by a virtual camera, degraded
+//! (degradation.rs), put back in the world by the ground stage, and measured against itself
+//! (world_metrics.rs) as an ablation: raw, + bone locking, + root optimisation.
+
+use serde::Serialize;
+
+use super::{ReconMetrics, VirtualCamera, measure, observe};
+use crate::body::HumanMotion;
+use crate::config::{GroundSection, ReconSection};
+use crate::ground::GroundError;
+
+/// One clip's figures per stage of the ablation.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReconRow {
+    pub clip: String,
+    pub frames: usize,
+    /// (stage name, figures): raw, locked, root-optimised.
+    pub stages: Vec<(String, ReconMetrics)>,
+    /// Wall time of the full world stage (s).
+    pub world_s: f64,
+}
+
+/// The ablation's stages: (name, lock bones, optimise the root).
+pub const STAGES: [(&str, bool, bool); 3] = [("raw", false, false), ("+locking", true, false), ("+root opt", true, true)];
+
+/// Runs the benchmark on one ground-truth motion (world, Z up).
+pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, cfg: &ReconSection, seed: u64) -> Result<ReconRow, GroundError> {
+    let camera = VirtualCamera::beside(truth, cfg);
+    let obs = observe(truth, &camera, cfg, seed);
+    let mut stages = Vec::new();
+    let mut world_s = 0.0;
+    for (name, lock, opt) in STAGES {
+        let g = GroundSection { lock_bones: lock, optimise_root: opt, ..ground.clone() };
+        let t0 = std::time::Instant::now();
+        let world = crate::ground::run(&obs, &g, clip)?;
+        if lock && opt {
+            world_s = t0.elapsed().as_secs_f64();
+        }
+        let person = world.people.first().ok_or_else(|| GroundError::NoUsableTrack { source_name: clip.into(), min_frames: g.min_track_frames, longest: 0 })?;
+        stages.push((name.to_string(), measure(truth, &person.motion)));
+    }
+    Ok(ReconRow { clip: clip.to_string(), frames: truth.n_frames, stages, world_s })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::BodyJoint;
+    use nalgebra::Vector3;
+
+    /// A walker (canonical skeleton) stepping forward 1.2 m/s for 2 s, legs swinging.
+    fn walker() -> HumanMotion {
+        let (skeleton, canonical) = BodyJoint::skeleton();
+        let fps = 30.0;
+        let n = 60;
+        let mut positions = Vec::new();
+        for f in 0..n {
+            let t = f as f64 / fps;
+            let x = 1.2 * t;
+            let phase = (2.0 * std::f64::consts::PI * t).sin();
+            for j in BodyJoint::ALL {
+                let side = if j.name().starts_with("left") { 0.1 } else if j.name().starts_with("right") { -0.1 } else { 0.0 };
+                let swing = if j.name().starts_with("left") { phase } else { -phase };
+                let (dx, z) = match j {
+                    BodyJoint::Pelvis => (0.0, 0.95),
+                    BodyJoint::Spine => (0.0, 1.1),
+                    BodyJoint::Chest => (0.0, 1.3),
+                    BodyJoint::Neck => (0.0, 1.5),
+                    BodyJoint::Head => (0.0, 1.65),
+                    BodyJoint::LeftHip | BodyJoint::RightHip => (0.0, 0.92),
+                    BodyJoint::LeftKnee | BodyJoint::RightKnee => (0.1 * swing, 0.5),
+                    BodyJoint::LeftAnkle | BodyJoint::RightAnkle => (0.2 * swing, 0.08),
+                    BodyJoint::LeftHeel | BodyJoint::RightHeel => (0.2 * swing - 0.05, 0.0),
+                    BodyJoint::LeftToe | BodyJoint::RightToe => (0.2 * swing + 0.15, 0.0),
+                    BodyJoint::LeftShoulder | BodyJoint::RightShoulder => (0.0, 1.45),
+                    BodyJoint::LeftElbow | BodyJoint::RightElbow => (-0.1 * swing, 1.15),
+                    BodyJoint::LeftWrist | BodyJoint::RightWrist => (-0.15 * swing, 0.9),
+                };
+                positions.push(Vector3::new(x + dx, 1.8 * side, z));
+            }
+        }
+        HumanMotion { skeleton, fps, n_frames: n, positions, rotations: None, canonical, kind: "test".into() }
+    }
+
+    fn clean() -> ReconSection {
+        ReconSection {
+            trunk_bias_m: 0.0,
+            leg_bias_m: 0.0,
+            arm_bias_m: 0.0,
+            trunk_jitter_m: 0.0,
+            leg_jitter_m: 0.0,
+            arm_jitter_m: 0.0,
+            depth_drift_sigma: 0.0,
+            depth_white_sigma: 0.0,
+            scale_sigma: 0.0,
+            shank_shortening: 0.0,
+            outlier_rate: 0.0,
+            ..ReconSection::default()
+        }
+    }
+
+    #[test]
+    fn without_degradation_the_raw_reconstruction_is_the_mocap() {
+        let row = run("walker", &walker(), &GroundSection::default(), &clean(), 7).unwrap();
+        let raw = &row.stages[0].1;
+        assert!(raw.w_mpjpe100_mm < 0.5 && raw.rte_percent < 0.05, "{raw:?}");
+        assert!((raw.jitter_10m_s3 - raw.truth_jitter_10m_s3).abs() < 0.01 * raw.truth_jitter_10m_s3.max(1.0), "{raw:?}");
+    }
+
+    #[test]
+    fn the_degradation_is_seeded_and_the_root_optimisation_puts_the_feet_on_the_ground() {
+        let (truth, cfg, ground) = (walker(), ReconSection::default(), GroundSection::default());
+        let a = run("walker", &truth, &ground, &cfg, 3).unwrap();
+        let b = run("walker", &truth, &ground, &cfg, 3).unwrap();
+        let c = run("walker", &truth, &ground, &cfg, 4).unwrap();
+        assert_eq!(serde_json::to_string(&a.stages).unwrap(), serde_json::to_string(&b.stages).unwrap());
+        assert_ne!(serde_json::to_string(&a.stages).unwrap(), serde_json::to_string(&c.stages).unwrap());
+        // degraded: errors of the size FACTS §7 describes, and the penetration term works
+        let (raw, opt) = (&a.stages[0].1, &a.stages[2].1);
+        assert!(raw.wa_mpjpe100_mm > 20.0 && raw.jitter_10m_s3 > 5.0 * raw.truth_jitter_10m_s3, "{raw:?}");
+        assert!(opt.penetration_mean_mm < 0.5 * raw.penetration_mean_mm && opt.penetration_mean_mm < 5.0, "{raw:?} → {opt:?}");
+    }
+}
