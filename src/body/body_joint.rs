@@ -166,3 +166,35 @@ impl CanonicalMap {
         self.sources[joint.index()]
     }
 }
+
+/// A test body (world, Z up, canonical order) standing at `x` on the floor, its left leg swung
+/// forward by `swing` (−1…1) and the right one back, the arms the other way.
+#[cfg(test)]
+pub(crate) fn test_pose(x: f64, swing: f64) -> Vec<nalgebra::Vector3<f64>> {
+    use BodyJoint::*;
+    BodyJoint::ALL
+        .iter()
+        .map(|j| {
+            let left = j.name().starts_with("left");
+            let side = if left { 0.1 } else if j.name().starts_with("right") { -0.1 } else { 0.0 };
+            let s = if left { swing } else { -swing };
+            let (dx, z) = match j {
+                Pelvis => (0.0, 0.95),
+                Spine => (0.0, 1.1),
+                Chest => (0.0, 1.3),
+                Neck => (0.0, 1.5),
+                Head => (0.0, 1.65),
+                LeftHip | RightHip => (0.0, 0.92),
+                LeftKnee | RightKnee => (0.02 + 0.1 * s, 0.5),
+                LeftAnkle | RightAnkle => (0.2 * s, 0.08),
+                LeftHeel | RightHeel => (0.2 * s - 0.05, 0.0),
+                LeftToe | RightToe => (0.2 * s + 0.15, 0.0),
+                LeftShoulder | RightShoulder => (0.0, 1.45),
+                LeftElbow | RightElbow => (-0.1 * s, 1.15),
+                LeftWrist | RightWrist => (-0.15 * s, 0.9),
+            };
+            let wide = if matches!(j, LeftShoulder | RightShoulder | LeftElbow | RightElbow | LeftWrist | RightWrist) { 1.8 } else { 1.0 };
+            nalgebra::Vector3::new(x + dx, side * wide, z)
+        })
+        .collect()
+}

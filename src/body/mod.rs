@@ -11,6 +11,8 @@ mod track_lock;
 
 pub use body_error::BodyError;
 pub use body_joint::{BodyJoint, CanonicalMap, JointSource};
+#[cfg(test)]
+pub(crate) use body_joint::test_pose;
 pub use human_motion::{HumanMotion, median};
 pub use skeleton::Skeleton;
 pub use track_lock::{LockReport, bone_lengths, lock_bones};

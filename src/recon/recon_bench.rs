@@ -46,7 +46,6 @@ pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, cfg: &ReconS
 mod tests {
     use super::*;
     use crate::body::BodyJoint;
-    use nalgebra::Vector3;
 
     /// A walker (canonical skeleton) stepping forward 1.2 m/s for 2 s, legs swinging.
     fn walker() -> HumanMotion {
@@ -58,26 +57,7 @@ mod tests {
             let t = f as f64 / fps;
             let x = 1.2 * t;
             let phase = (2.0 * std::f64::consts::PI * t).sin();
-            for j in BodyJoint::ALL {
-                let side = if j.name().starts_with("left") { 0.1 } else if j.name().starts_with("right") { -0.1 } else { 0.0 };
-                let swing = if j.name().starts_with("left") { phase } else { -phase };
-                let (dx, z) = match j {
-                    BodyJoint::Pelvis => (0.0, 0.95),
-                    BodyJoint::Spine => (0.0, 1.1),
-                    BodyJoint::Chest => (0.0, 1.3),
-                    BodyJoint::Neck => (0.0, 1.5),
-                    BodyJoint::Head => (0.0, 1.65),
-                    BodyJoint::LeftHip | BodyJoint::RightHip => (0.0, 0.92),
-                    BodyJoint::LeftKnee | BodyJoint::RightKnee => (0.1 * swing, 0.5),
-                    BodyJoint::LeftAnkle | BodyJoint::RightAnkle => (0.2 * swing, 0.08),
-                    BodyJoint::LeftHeel | BodyJoint::RightHeel => (0.2 * swing - 0.05, 0.0),
-                    BodyJoint::LeftToe | BodyJoint::RightToe => (0.2 * swing + 0.15, 0.0),
-                    BodyJoint::LeftShoulder | BodyJoint::RightShoulder => (0.0, 1.45),
-                    BodyJoint::LeftElbow | BodyJoint::RightElbow => (-0.1 * swing, 1.15),
-                    BodyJoint::LeftWrist | BodyJoint::RightWrist => (-0.15 * swing, 0.9),
-                };
-                positions.push(Vector3::new(x + dx, 1.8 * side, z));
-            }
+            positions.extend(crate::body::test_pose(x, phase));
         }
         HumanMotion { skeleton, fps, n_frames: n, positions, rotations: None, canonical, kind: "test".into() }
     }

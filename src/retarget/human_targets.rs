@@ -208,31 +208,8 @@ mod tests {
     #[test]
     fn given_contacts_replace_the_detected_ones() {
         use crate::body::{BodyJoint, HumanMotion};
-        use nalgebra::Vector3;
         let (skeleton, canonical) = BodyJoint::skeleton();
-        let pose: Vec<Vector3<f64>> = BodyJoint::ALL
-            .iter()
-            .map(|j| {
-                let side = if j.name().starts_with("left") { 0.1 } else if j.name().starts_with("right") { -0.1 } else { 0.0 };
-                let (x, z) = match j {
-                    BodyJoint::Pelvis => (0.0, 0.95),
-                    BodyJoint::Spine => (0.0, 1.1),
-                    BodyJoint::Chest => (0.0, 1.3),
-                    BodyJoint::Neck => (0.0, 1.5),
-                    BodyJoint::Head => (0.0, 1.65),
-                    BodyJoint::LeftHip | BodyJoint::RightHip => (0.0, 0.92),
-                    BodyJoint::LeftKnee | BodyJoint::RightKnee => (0.02, 0.5),
-                    BodyJoint::LeftAnkle | BodyJoint::RightAnkle => (0.0, 0.08),
-                    BodyJoint::LeftHeel | BodyJoint::RightHeel => (-0.05, 0.0),
-                    BodyJoint::LeftToe | BodyJoint::RightToe => (0.15, 0.0),
-                    BodyJoint::LeftShoulder | BodyJoint::RightShoulder => (0.0, 1.45),
-                    BodyJoint::LeftElbow | BodyJoint::RightElbow => (0.0, 1.15),
-                    BodyJoint::LeftWrist | BodyJoint::RightWrist => (0.0, 0.9),
-                };
-                let wide = if matches!(j, BodyJoint::LeftShoulder | BodyJoint::RightShoulder | BodyJoint::LeftElbow | BodyJoint::RightElbow | BodyJoint::LeftWrist | BodyJoint::RightWrist) { 1.8 } else { 1.0 };
-                Vector3::new(x, side * wide, z)
-            })
-            .collect();
+        let pose = crate::body::test_pose(0.0, 0.0);
         let n = 30;
         let motion = HumanMotion { skeleton, fps: 30.0, n_frames: n, positions: pose.iter().cycle().take(n * pose.len()).copied().collect(), rotations: None, canonical, kind: "test".into() };
         let cfg = crate::config::RetargetSection::default();
