@@ -169,6 +169,15 @@ mod tests {
         PixelBox { x1: cx - h / 4.0, y1: 100.0, x2: cx + h / 4.0, y2: 100.0 + h }
     }
 
+    /// Appends frame `f`'s boxes and (track id, box) pairs.
+    fn record(tracks: &mut Tracks, boxes: &mut Vec<Vec<PixelBox>>, f: usize, frame: Vec<PixelBox>, ids: Vec<(usize, usize)>) {
+        for &(id, d) in &ids {
+            tracks.by_track.entry(id).or_default().push((f, d));
+        }
+        tracks.frames.push(ids);
+        boxes.push(frame);
+    }
+
     /// Two people: one walks right at 5 px/frame and vanishes for `gap` frames; the other
     /// stands still far away.
     fn scene(gap: usize, reappear_at: f64) -> (Tracks, Vec<Vec<PixelBox>>) {
@@ -184,11 +193,7 @@ mod tests {
                 frame.push(bx(reappear_at + 5.0 * (f - 20 - gap) as f64, 200.0));
                 ids.push((3, 1));
             }
-            for &(id, d) in &ids {
-                tracks.by_track.entry(id).or_default().push((f, d));
-            }
-            tracks.frames.push(ids);
-            boxes.push(frame);
+            record(&mut tracks, &mut boxes, f, frame, ids);
         }
         (tracks, boxes)
     }
@@ -235,17 +240,12 @@ mod tests {
                 let (cx, cy) = (500.0 + step_px * k, 200.0 + step_px * k);
                 frame.push(PixelBox { x1: cx - w / 2.0, y1: cy - h / 2.0, x2: cx + w / 2.0, y2: cy + h / 2.0 });
             } else {
-                let k = 11.0;
-                frame.push(bx(500.0 + step_px * k, 200.0));
-                frame[0].y1 += step_px * k - 100.0 + 100.0;
-                frame[0].y2 = frame[0].y1 + 200.0;
+                // standing again where the tumble ended (centre 11 steps on), 200 px tall
+                let (cx, cy) = (500.0 + step_px * 11.0, 200.0 + step_px * 10.0 + 30.0);
+                frame.push(PixelBox { x1: cx - 50.0, y1: cy - 100.0, x2: cx + 50.0, y2: cy + 100.0 });
                 ids.push((2, 0));
             }
-            for &(id, d) in &ids {
-                tracks.by_track.entry(id).or_default().push((f, d));
-            }
-            tracks.frames.push(ids);
-            boxes.push(frame);
+            record(&mut tracks, &mut boxes, f, frame, ids);
         }
         (tracks, boxes)
     }
