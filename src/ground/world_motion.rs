@@ -140,7 +140,7 @@ fn track_segments(obs: &Observations, cfg: &GroundSection) -> Vec<Segment> {
 }
 
 /// Phases 2–3: the plane through everyone's feet, then each person moved along its ray to
-/// stand on it (twice: the plane is refitted with the moved feet). Returns the plane and each
+/// stand on it, then the plane fitted again through the moved feet. Returns the plane and each
 /// segment's shift (fraction of its distance).
 fn shared_ground(segments: &mut [Segment], cfg: &GroundSection, source_name: &str) -> Result<(GroundPlane, Vec<f64>), GroundError> {
     let fit = PlaneFit { robust_scale_m: cfg.robust_scale_m, up_prior_m: cfg.up_prior_m, iterations: 5 };
@@ -153,35 +153,35 @@ fn shared_ground(segments: &mut [Segment], cfg: &GroundSection, source_name: &st
     let feet_of = |s: &Segment| -> Vec<FootPoints> { s.joints.iter().map(|j| FEET.iter().flatten().map(|b| j[b.index()]).collect()).collect() };
     let no_ground = |reason: &str| GroundError::NoGround { source_name: source_name.into(), reason: reason.into() };
     let mut shifts = vec![0.0; segments.len()];
-    let mut plane = None;
-    for _round in 0..2 {
+    let fit_all = |segments: &[Segment]| {
         let groups: Vec<(usize, FootPoints)> = segments.iter().enumerate().flat_map(|(k, s)| feet_of(s).into_iter().map(move |g| (k, g))).collect();
-        let g = fit_ground_plane(&groups, &body_up, &fit).ok_or_else(|| no_ground("fewer than 3 frames with feet"))?;
-        if segments.len() > 1 {
-            for (s, total) in segments.iter_mut().zip(shifts.iter_mut()) {
-                let mut lows: Vec<f64> = feet_of(s).iter().map(|pts| pts.iter().map(|p| g.height(p)).fold(f64::INFINITY, f64::min)).collect();
-                let m = crate::body::median(&mut lows).unwrap_or(0.0);
-                let mut pelvis: Vec<Vector3<f64>> = s.joints.iter().map(|j| j[BodyJoint::Pelvis.index()]).collect();
-                let ray = pelvis.iter().sum::<Vector3<f64>>() / pelvis.len() as f64;
-                let dist = ray.norm();
-                let ray = ray / dist;
-                let climb = g.up().dot(&ray);
-                if climb.abs() < 0.05 {
-                    continue; // a horizontal ray: depth hardly changes the feet's height
-                }
-                let frac = (-m / climb / dist).clamp(-cfg.max_depth_shift - *total, cfg.max_depth_shift - *total);
-                for j in &mut s.joints {
-                    for p in j.iter_mut() {
-                        *p += ray * (frac * dist);
-                    }
-                }
-                *total += frac;
-                pelvis.clear();
+        fit_ground_plane(&groups, &body_up, &fit).ok_or_else(|| no_ground("fewer than 3 frames with feet"))
+    };
+    let mut plane = fit_all(segments)?;
+    if segments.len() == 1 {
+        return Ok((plane, shifts)); // one person stands on the plane through its own feet
+    }
+    for (s, total) in segments.iter_mut().zip(shifts.iter_mut()) {
+        let mut lows: Vec<f64> = feet_of(s).iter().map(|pts| pts.iter().map(|p| plane.height(p)).fold(f64::INFINITY, f64::min)).collect();
+        let m = crate::body::median(&mut lows).unwrap_or(0.0);
+        let ray = s.joints.iter().map(|j| j[BodyJoint::Pelvis.index()]).sum::<Vector3<f64>>() / s.joints.len() as f64;
+        let dist = ray.norm();
+        let ray = ray / dist;
+        let climb = plane.up().dot(&ray);
+        if climb.abs() < 0.05 {
+            continue; // a horizontal ray: depth hardly changes the feet's height
+        }
+        let frac = (-m / climb / dist).clamp(-cfg.max_depth_shift, cfg.max_depth_shift);
+        for j in &mut s.joints {
+            for p in j.iter_mut() {
+                *p += ray * (frac * dist);
             }
         }
-        plane = Some(g);
+        *total = frac;
     }
-    Ok((plane.expect("fitted"), shifts))
+    // the plane again, through everyone's feet where they now stand
+    plane = fit_all(segments)?;
+    Ok((plane, shifts))
 }
 
 /// Phase 4: a segment's joints in the world frame as a motion on the canonical skeleton.
