@@ -6,6 +6,7 @@ mod inspect;
 mod retarget;
 mod robot_info;
 mod track;
+mod validate;
 
 use std::path::PathBuf;
 
@@ -17,6 +18,7 @@ pub use inspect::InspectArgs;
 pub use retarget::RetargetArgs;
 pub use robot_info::RobotArgs;
 pub use track::TrackArgs;
+pub use validate::ValidateArgs;
 
 /// What a finished command reports to `main`, which turns it into the exit code.
 pub enum Outcome {
@@ -41,6 +43,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The whole pipeline on a video, an observation/3DB file or mocap: report.html, report.json, MCAP, preview.mp4.
+    Validate(ValidateArgs),
     /// Facts about the robot model: joints, limits, feet, mass.
     Robot(RobotArgs),
     /// What an input file holds: kind, fps, frames, people, joints, height, duration, distance.
@@ -59,6 +63,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     let config = mimic::config::Config::load(cli.config.as_deref(), &cli.overrides)?;
     match cli.command {
+        Command::Validate(args) => validate::run(args, &config),
         Command::Robot(args) => robot_info::run(args, &config),
         Command::Inspect(args) => inspect::run(args, &config),
         Command::Check(args) => check::run(args, &config),

@@ -85,6 +85,11 @@ impl TrackOverlay {
         }
     }
 
+    /// Writes `text` with its top-left corner at (x, y), `size_px` tall.
+    pub fn label(&self, image: &mut RgbImage, x: i32, y: i32, size_px: f32, text: &str, color: [u8; 3]) {
+        draw_text_mut(image, Rgb(color), x, y, PxScale::from(size_px), &self.font, text);
+    }
+
     /// Decodes `video` again and writes `out` with every frame drawn; `progress(done, total)`.
     pub fn render(&self, video: &Path, observations: &Observations, out: &Path, progress: &mut dyn FnMut(usize, usize)) -> Result<(), PerceiveError> {
         let mut reader = VideoReader::open(video)?;

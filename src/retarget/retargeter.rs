@@ -94,6 +94,8 @@ pub struct RetargetStats {
 pub struct RetargetOutput {
     pub motion: RobotMotion,
     pub stats: RetargetStats,
+    /// Per frame, whether the human's left and right foot were in contact (what the plan planted).
+    pub human_contact: [Vec<bool>; 2],
 }
 
 pub fn run(human: &HumanMotion, robot: &RobotConfig, model: &RobotModel, cfg: &RetargetSection) -> Result<RetargetOutput, RetargetError> {
@@ -132,7 +134,8 @@ pub fn run_with_contacts(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, rob
     // ---- figures
     let pairs = solver.collision().pair_count();
     let stats = figures(human, &targets, &plan, &motion, model, cfg, &human_fast, loop_figures, pairs, (t0, setup_s, per_frame_loop_s))?;
-    Ok(RetargetOutput { motion, stats })
+    let human_contact = [0, 1].map(|i| targets.feet[i].in_contact.clone());
+    Ok(RetargetOutput { motion, stats, human_contact })
 }
 
 /// Whether a human limb turns faster than the speed cap within ±(1 + smoothing passes) frames of

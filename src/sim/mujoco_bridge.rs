@@ -83,6 +83,11 @@ pub(crate) fn prepare_python(py: Python<'_>, paths: &ProjectPaths) -> Result<(),
     if !present.contains(&sim_str) {
         sys_path.call_method1("insert", (0, sim_str.as_str())).map_err(call_err("sys.path.insert"))?;
     }
+    // offscreen rendering runs on the CPU (OSMesa); MuJoCo picks its GL platform on first import
+    let environ = py.import("os").and_then(|os| os.getattr("environ")).map_err(call_err("import os"))?;
+    for (k, v) in [("MUJOCO_GL", "osmesa"), ("PYOPENGL_PLATFORM", "osmesa")] {
+        environ.call_method1("setdefault", (k, v)).map_err(call_err("os.environ"))?;
+    }
     py.import("mujoco").map_err(|e| SimError::MujocoMissing { venv: venv.clone(), reason: e.to_string() })?;
     Ok(())
 }

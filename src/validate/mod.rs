@@ -11,4 +11,4 @@ pub use rapier_contact::RapierFoot;
 pub use report::{EngineInfo, InputInfo, REPORT_SCHEMA, Report};
 pub use track_metrics::*;
 pub use validate_error::ValidateError;
-pub use validator::{FailedCheck, Timing, TrackReport, Validator, Verdict, standing_motion, verdict};
+pub use validator::{FailedCheck, Timing, TrackReport, Validator, Verdict, checks, standing_motion, verdict};

@@ -124,6 +124,29 @@ pub struct TrackMetrics {
     pub rapier_disagreements: Vec<Disagreement>,
 }
 
+/// The per-frame curves behind the metrics (not in report.json's metrics; plotted in report.html
+/// and logged to the MCAP file). Per foot side where it says so; NaN where a value does not apply.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TrackSeries {
+    pub fps: f64,
+    /// Lowest sole point above the ground (m).
+    pub foot_height_m: BTreeMap<String, Vec<f64>>,
+    /// Sliding of the lowest sole point (mm/frame) on frames in contact with the previous one; NaN elsewhere.
+    pub sliding_mm: BTreeMap<String, Vec<f64>>,
+    /// Deepest robot–ground penetration (mm, 0 when none).
+    pub penetration_mm: Vec<f64>,
+    /// Distance to the nearest limit per joint (rad; negative = beyond it).
+    pub joint_margin_rad: Vec<(String, Vec<f64>)>,
+    pub pelvis_acceleration_g: Vec<f64>,
+    /// Assisted rollout's assist force / weight.
+    pub assist_force_fraction: Vec<f64>,
+    /// Assisted rollout's mean body-position error (mm).
+    pub tracking_error_mm: Vec<f64>,
+    /// Foot in contact (within the tolerance) per engine.
+    pub mujoco_contact: BTreeMap<String, Vec<bool>>,
+    pub rapier_contact: BTreeMap<String, Vec<bool>>,
+}
+
 /// Mean of a slice (0 when empty).
 pub fn mean(v: &[f64]) -> f64 {
     if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }

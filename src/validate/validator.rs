@@ -58,6 +58,9 @@ pub struct TrackReport {
     pub gains: Vec<JointGains>,
     #[serde(skip)]
     pub physics_dt_s: f64,
+    /// Per-frame curves behind the metrics, for the plots (report.html, the MCAP log).
+    #[serde(skip)]
+    pub series: TrackSeries,
 }
 
 /// The loaded engines and robot, reusable across tracks.
@@ -133,10 +136,10 @@ impl Validator {
         timing.rapier_s = t.elapsed().as_secs_f64();
 
         let t = Instant::now();
-        let metrics = self.metrics(motion, cfg, &replay, &rapier, &links, &sides, &assisted, &free)?;
+        let (metrics, series) = self.metrics(motion, cfg, &replay, &rapier, &links, &sides, &assisted, &free)?;
         let verdict = verdict(&metrics, cfg);
         timing.metrics_s = t.elapsed().as_secs_f64();
-        Ok(TrackReport { id, frames: n, metrics, verdict, timing, gains: self.mujoco.gains.clone(), physics_dt_s: assisted.physics_dt_s })
+        Ok(TrackReport { id, frames: n, metrics, verdict, timing, gains: self.mujoco.gains.clone(), physics_dt_s: assisted.physics_dt_s, series })
     }
 
     /// Sole sample points of one foot in its body frame: mesh vertices and sphere centres with
@@ -177,7 +180,7 @@ impl Validator {
         sides: &[String],
         assisted: &crate::sim::Rollout,
         free: &crate::sim::Rollout,
-    ) -> Result<TrackMetrics, ValidateError> {
+    ) -> Result<(TrackMetrics, TrackSeries), ValidateError> {
         let n = motion.n_frames();
         let fps = motion.fps;
         let tol = cfg.contact_tolerance_m;
@@ -202,10 +205,12 @@ impl Validator {
         let world_point = |side: &str, f: usize, i: usize| -> Vector3<f64> { (links[f][self.foot_links[side]] * points[side][i].0).coords };
 
         // --- sliding: contact in both frames; the body-fixed point lowest at t, moved from t−1
-        let sliding_of = |dist: &BTreeMap<String, Vec<f64>>| -> (Vec<f64>, usize) {
+        let sliding_of = |dist: &BTreeMap<String, Vec<f64>>| -> (Vec<f64>, usize, BTreeMap<String, Vec<f64>>) {
             let mut sliding = Vec::new();
             let mut contact_frames = 0usize;
+            let mut per_frame = BTreeMap::new();
             for side in sides {
+                let curve: &mut Vec<f64> = per_frame.entry(side.clone()).or_insert_with(|| vec![f64::NAN; n]);
                 let d = &dist[side];
                 for f in 0..n {
                     if d[f] <= tol {
@@ -216,13 +221,15 @@ impl Validator {
                     }
                     let i = lowest[side.as_str()][f].1;
                     let delta = world_point(side, f, i) - world_point(side, f - 1, i);
-                    sliding.push((delta.x * delta.x + delta.y * delta.y).sqrt() * 1000.0);
+                    let slide_mm = (delta.x * delta.x + delta.y * delta.y).sqrt() * 1000.0;
+                    sliding.push(slide_mm);
+                    curve[f] = slide_mm;
                 }
             }
-            (sliding, contact_frames)
+            (sliding, contact_frames, per_frame)
         };
-        let (sliding, contact_frames) = sliding_of(&replay.foot_dist_m);
-        let (rapier_sliding, _) = sliding_of(rapier);
+        let (sliding, contact_frames, sliding_per_frame) = sliding_of(&replay.foot_dist_m);
+        let (rapier_sliding, _, _) = sliding_of(rapier);
         let rapier_pen = rapier.values().flatten().map(|d| (-d * 1000.0).max(0.0)).fold(0.0, f64::max);
         let sliding_over = sliding.iter().filter(|s| **s > cfg.sliding_threshold_mm).count();
 
@@ -260,12 +267,14 @@ impl Validator {
         let mut vel_count = 0;
         let mut over_cap = 0;
         let mut max_speed = 0.0f64;
+        let mut margin_per_joint = vec![vec![0.0; n]; self.model.joints.len()];
         for f in 0..n {
             let mut frame_over = false;
             for (j, joint) in self.model.joints.iter().enumerate() {
                 let q = motion.q[f][j];
                 let excess = (joint.limits.lower_rad - q).max(q - joint.limits.upper_rad).max(0.0);
                 let m = (q - joint.limits.lower_rad).min(joint.limits.upper_rad - q);
+                margin_per_joint[j][f] = m;
                 if m < margin.min {
                     margin = MinOnly { min: m, joint: joint.name.clone(), frame: f };
                 }
@@ -361,7 +370,19 @@ impl Validator {
             }
         }
 
-        Ok(TrackMetrics {
+        let series = TrackSeries {
+            fps,
+            foot_height_m: sides.iter().map(|s| (s.clone(), lowest[s.as_str()].iter().map(|(h, _)| *h).collect())).collect(),
+            sliding_mm: sliding_per_frame,
+            penetration_mm: pen.clone(),
+            joint_margin_rad: self.model.joints.iter().map(|j| j.name.clone()).zip(margin_per_joint).collect(),
+            pelvis_acceleration_g: acceleration_curve(links, fps, root_link),
+            assist_force_fraction: force_frac.clone(),
+            tracking_error_mm: body_mm.clone(),
+            mujoco_contact: sides.iter().map(|s| (s.clone(), replay.foot_dist_m[s].iter().map(|d| *d <= tol).collect())).collect(),
+            rapier_contact: sides.iter().map(|s| (s.clone(), rapier[s].iter().map(|d| *d <= tol).collect())).collect(),
+        };
+        let metrics = TrackMetrics {
             foot_sliding_mm_per_frame: MeanP95 { mean: mean(&sliding), p95: percentile(&sliding, 95.0) },
             foot_sliding_fraction: if sliding.is_empty() { 0.0 } else { sliding_over as f64 / sliding.len() as f64 },
             foot_contact_frames: contact_frames,
@@ -393,8 +414,23 @@ impl Validator {
             rapier_contact_agreement: if total == 0 { 1.0 } else { agree as f64 / total as f64 },
             rapier_depth_diff_mm: MaxOnly { max: depth_diff },
             rapier_disagreements: disagreements,
-        })
+        };
+        Ok((metrics, series))
     }
+}
+
+/// |p(t+1) − 2p(t) + p(t−1)|·fps²/g of one link's origin per frame (0 at both ends).
+fn acceleration_curve(links: &[Vec<Isometry3<f64>>], fps: f64, link: usize) -> Vec<f64> {
+    let n = links.len();
+    (0..n)
+        .map(|f| {
+            if f == 0 || f + 1 >= n {
+                return 0.0;
+            }
+            let p = |k: usize| links[k][link].translation.vector;
+            (p(f + 1) - 2.0 * p(f) + p(f - 1)).norm() * fps * fps / G
+        })
+        .collect()
 }
 
 /// The largest |p(t+1) − 2p(t) + p(t−1)|·fps²/g over the given links' origins, and the
@@ -438,11 +474,16 @@ fn check_motion(motion: &RobotMotion, dof: usize) -> Result<(), ValidateError> {
 
 /// Pass/fail against the configured thresholds (docs/metrics.md, "Verdict").
 pub fn verdict(m: &TrackMetrics, cfg: &ValidateSection) -> Verdict {
-    let mut failed = Vec::new();
+    let failed: Vec<FailedCheck> = checks(m, cfg).into_iter().filter(|c| c.value > c.limit).collect();
+    Verdict { pass: failed.is_empty(), failed }
+}
+
+/// Every threshold the verdict judges, passed or not, in the verdict's order: value against its
+/// limit (fails when value > limit) and, for the per-frame checks, the frames over it.
+pub fn checks(m: &TrackMetrics, cfg: &ValidateSection) -> Vec<FailedCheck> {
+    let mut all = Vec::new();
     let mut check_frames = |metric: &str, value: f64, limit: f64, frames: &[usize]| {
-        if value > limit {
-            failed.push(FailedCheck { metric: metric.into(), value, limit, frames: frames.to_vec() });
-        }
+        all.push(FailedCheck { metric: metric.into(), value, limit, frames: frames.to_vec() });
     };
     check_frames("pelvis_acceleration_g.max", m.pelvis_acceleration_g.max, cfg.max_pelvis_acceleration_g, &m.pelvis_acceleration_g.frames_over_limit);
     check_frames("link_acceleration_g.max", m.link_acceleration_g.max, cfg.max_link_acceleration_g, &m.link_acceleration_g.frames_over_limit);
@@ -456,7 +497,7 @@ pub fn verdict(m: &TrackMetrics, cfg: &ValidateSection) -> Verdict {
     check("joint_limit_violations.count", m.joint_limit_violations.count as f64, cfg.max_joint_limit_violations as f64);
     check("self_collision_frames", m.self_collision_frames as f64, cfg.max_self_collision_frames as f64);
     check("assist_force_fraction_of_weight.mean", m.assist_force_fraction_of_weight.mean, cfg.max_assist_mean_fraction);
-    Verdict { pass: failed.is_empty(), failed }
+    all
 }
 
 /// The default standing pose, feet flat with the lowest sole point at z = 0.
