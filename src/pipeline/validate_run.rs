@@ -88,6 +88,8 @@ pub struct ValidateRun {
     /// The tracked observations (video and observation inputs), for the preview's skeletons.
     pub observations: Option<Observations>,
     pub ground: Option<GroundPlane>,
+    /// The video camera in the world (OpenCV axes: z forward), where people were placed.
+    pub world_from_camera: Option<nalgebra::Isometry3<f64>>,
     pub tracks: Vec<TrackRun>,
     /// Wall time per stage, in order (s).
     pub stages_s: Vec<(String, f64)>,
@@ -103,7 +105,7 @@ pub fn run(input: &Path, config: &Config, paths: &ProjectPaths, progress: &mut d
     }
     let mut stages = Vec::new();
     let source = read_source(input, config, paths, progress, &mut stages)?;
-    let (people, ground) = place_people(input, &source, config, progress, &mut stages)?;
+    let (people, ground, world_from_camera) = place_people(input, &source, config, progress, &mut stages)?;
     let t = Instant::now();
     progress.start("load", 0);
     let validator = Validator::open(paths, config).map_err(|e| PipelineError::Validate { path: input.to_path_buf(), track: 0, source: e })?;
@@ -120,7 +122,7 @@ pub fn run(input: &Path, config: &Config, paths: &ProjectPaths, progress: &mut d
         Source::Observed { obs, video } => (video, Some(obs)),
         Source::Mocap(_) => (None, None),
     };
-    Ok(ValidateRun { input: input.to_path_buf(), kind: kind_of(input, video.is_some()), fps, frames, video, observations, ground, tracks, stages_s: stages, engines, validator })
+    Ok(ValidateRun { input: input.to_path_buf(), kind: kind_of(input, video.is_some()), fps, frames, video, observations, ground, world_from_camera, tracks, stages_s: stages, engines, validator })
 }
 
 fn kind_of(input: &Path, video: bool) -> InputKind {
@@ -138,7 +140,7 @@ fn kind_of(input: &Path, video: bool) -> InputKind {
 /// What the input gave: camera-frame observations (placed in the world later), or world motion.
 enum Source {
     Observed { obs: Observations, video: Option<VideoInfo> },
-    Mocap(HumanMotion),
+    Mocap(Box<HumanMotion>),
 }
 
 /// Phase 1: the input read; a video goes through the pose backend and the tracker.
@@ -163,7 +165,7 @@ fn read_source(input: &Path, config: &Config, paths: &ProjectPaths, progress: &m
         Source::Observed { obs: Observations::read(input)?, video: None }
     } else {
         match read_input(&[input.to_path_buf()], &config.input)? {
-            MotionInput::Mocap(h) => Source::Mocap(h),
+            MotionInput::Mocap(h) => Source::Mocap(Box::new(h)),
             MotionInput::Sam3d(seq) => Source::Observed { obs: from_sam3d_sequence(&seq), video: None },
         }
     };
@@ -187,9 +189,9 @@ struct Person {
 }
 
 /// Phase 2: observations → one world motion per track on a shared ground (mocap is already there).
-fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<(Vec<Person>, Option<GroundPlane>), PipelineError> {
-    let (people, ground) = match source {
-        Source::Mocap(h) => (vec![Person { id: 0, first_frame: 0, human: h.clone(), contact: None, placement: None }], None),
+fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<(Vec<Person>, Option<GroundPlane>, Option<nalgebra::Isometry3<f64>>), PipelineError> {
+    let (people, ground, camera) = match source {
+        Source::Mocap(h) => (vec![Person { id: 0, first_frame: 0, human: (**h).clone(), contact: None, placement: None }], None, None),
         Source::Observed { obs, .. } => {
             let t = Instant::now();
             progress.start("world", 0);
@@ -211,7 +213,7 @@ fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut d
                     human: p.motion,
                 })
                 .collect();
-            (people, Some(world.plane))
+            (people, Some(world.plane), Some(world.world_from_camera))
         }
     };
     for p in &people {
@@ -219,7 +221,7 @@ fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut d
             return Err(PipelineError::TooShort { path: input.to_path_buf(), frames: p.human.n_frames, min: MIN_FRAMES });
         }
     }
-    Ok((people, ground))
+    Ok((people, ground, camera))
 }
 
 /// Phase 3: every person retargeted to the robot.

@@ -110,7 +110,7 @@ fn meaning(metric: &str) -> &'static str {
 fn track_section(h: &mut String, t: &TrackRun, rt: &super::RunTrack, run: &ValidateRun, r: &RunReport) {
     let s = &t.report.series;
     let fps = s.fps;
-    let _ = write!(h, "<h2 id=\"track-{}\">Track {}: {} ({} frames, input frames {}–{})</h2>\n", t.id, t.id, verdict_span(rt.verdict.pass), rt.frames, rt.first_frame, rt.first_frame + rt.frames.saturating_sub(1));
+    let _ = writeln!(h, "<h2 id=\"track-{}\">Track {}: {} ({} frames, input frames {}–{})</h2>", t.id, t.id, verdict_span(rt.verdict.pass), rt.frames, rt.first_frame, rt.first_frame + rt.frames.saturating_sub(1));
     // ---- what is wrong, and when
     if rt.verdict.failed.is_empty() {
         h.push_str("<p>Every check holds.</p>\n");
@@ -192,7 +192,7 @@ fn as_curves(v: &[(String, Vec<f64>)]) -> Vec<Curve<'_>> {
 }
 
 fn figure(h: &mut String, id: &str, caption: &str, svg: &str) {
-    let _ = write!(h, "<figure data-plot=\"{id}\">{svg}<figcaption>{}</figcaption></figure>\n", esc(caption));
+    let _ = writeln!(h, "<figure data-plot=\"{id}\">{svg}<figcaption>{}</figcaption></figure>", esc(caption));
 }
 
 fn footer(h: &mut String, r: &RunReport) {

@@ -85,6 +85,13 @@ fn write_into(run: &ValidateRun, config: &Config, paths: &ProjectPaths, staging:
         files.extend(these.values().cloned());
         track_files.insert(t.id, these);
     }
+    // a video's observations, to re-run later stages without the pose backend (--backend dump)
+    if run.kind == crate::pipeline::InputKind::Video
+        && let Some(obs) = &run.observations
+    {
+        obs.write(&staging.join("observations.npz"))?;
+        files.push("observations.npz".into());
+    }
     stages.push(("write_motions", t0.elapsed().as_secs_f64()));
 
     // ---- the MCAP log

@@ -58,7 +58,12 @@ pub fn write_preview(run: &ValidateRun, paths: &ProjectPaths, out: &Path, progre
     let overlay = TrackOverlay::new()?;
 
     // ---- robot renders, per track, of the input frames it covers
-    let renderer = MotionRenderer { width_px: PANEL_W, height_px: PANEL_H };
+    // the video's own viewpoint where there is one, else a three-quarter view
+    let forward = match run.world_from_camera {
+        Some(c) => c.rotation * Vector3::z(),
+        None => default_forward(),
+    };
+    let renderer = MotionRenderer::looking_along(PANEL_W, PANEL_H, forward);
     let mut renders: Vec<Vec<Option<RgbImage>>> = Vec::new();
     for t in &tracks {
         let n = t.retarget.motion.n_frames();
@@ -113,6 +118,12 @@ pub fn write_preview(run: &ValidateRun, paths: &ProjectPaths, out: &Path, progre
     Ok(PreviewInfo { fps: run.fps / stride as f64, every_nth_frame: stride, frames: shown_frames.len(), width_px: width, height_px: PANEL_H, tracks_shown: tracks.iter().map(|t| t.id).collect() })
 }
 
+/// The mocap preview's view: azimuth 135°, elevation −15° (MuJoCo's free-camera angles).
+fn default_forward() -> Vector3<f64> {
+    let (az, el): (f64, f64) = (135f64.to_radians(), (-15f64).to_radians());
+    Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin())
+}
+
 /// Decodes up to input frame `f` and returns it with the tracked skeletons, scaled to the panel.
 fn input_panel(reader: &mut VideoReader, obs: &crate::perceive::Observations, overlay: &TrackOverlay, f: usize, w: u32) -> Result<RgbImage, PreviewError> {
     loop {
@@ -130,7 +141,7 @@ fn input_panel(reader: &mut VideoReader, obs: &crate::perceive::Observations, ov
     }
 }
 
-/// The human's skeleton at frame `f`, seen by the robot panels' camera (render.py: distance 3 m,
+/// The human's skeleton at frame `f`, seen by the robot panels' camera (distance 3 m,
 /// elevation −15°, azimuth 135°, looking 0.8 m above the floor, 45° vertical field of view) scaled
 /// up by the retargeting scale, so the human fills its panel as the robot fills its own.
 fn human_panel(t: &TrackRun, f: usize) -> RgbImage {
@@ -139,8 +150,7 @@ fn human_panel(t: &TrackRun, f: usize) -> RgbImage {
     // the robot's camera scaled up to the human (robot = human × s about the human's floor)
     let s = t.retarget.stats.scale.max(0.1);
     let pelvis = t.human.canonical_position(f, crate::body::BodyJoint::Pelvis).unwrap_or_else(|| t.human.position(f, 0));
-    let (az, el): (f64, f64) = (135f64.to_radians(), (-15f64).to_radians());
-    let forward = Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+    let forward = default_forward();
     let lookat = Point3::new(pelvis.x, pelvis.y, t.retarget.stats.human_floor_z_m + 0.8 / s);
     let eye = lookat - (3.0 / s) * forward;
     let right = forward.cross(&Vector3::z()).normalize();

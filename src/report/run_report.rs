@@ -130,7 +130,7 @@ impl RunReport {
             timing_s: timing,
             engines: run.engines.clone(),
             versions,
-            ground: run.ground.clone(),
+            ground: run.ground,
             files,
             config: config.clone(),
         })

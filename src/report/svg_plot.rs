@@ -48,7 +48,7 @@ fn draw_lines(root: &DrawingArea<SVGBackend, plotters::coord::Shift>, title: &st
         .x_label_area_size(32)
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))?;
-    chart.configure_mesh().x_desc("time (s)").y_desc(y_label).light_line_style(RGBColor(235, 235, 235)).draw()?;
+    chart.configure_mesh().x_desc("time (s)").y_desc(y_label).max_light_lines(1).light_line_style(RGBColor(240, 240, 240)).draw()?;
     for c in curves {
         // one line per run of finite values
         let mut run: Vec<(f64, f64)> = Vec::new();
@@ -136,17 +136,17 @@ mod tests {
         let v = [1.0, 2.0, f64::NAN, 3.0, 4.0];
         let svg = line_chart("t", "mm", 30.0, &[Curve { label: "left".into(), values: &v, color: PALETTE[0] }], Some(3.5));
         assert!(svg.starts_with("<svg"), "{}", &svg[..60.min(svg.len())]);
-        // two polylines for the two runs, the dashed limit as segments, the legend entries
-        assert_eq!(svg.matches("<polyline").count() - svg.matches("stroke=\"#FF0000\"").count() - 2, 2, "{svg}");
-        assert!(svg.contains("limit 3.5") && svg.contains(">left<"));
+        // two polylines in the curve's colour and width for the two runs (the legend's is wider)
+        assert_eq!(svg.matches("stroke=\"#1F77B4\" stroke-width=\"1\"").count(), 2, "{svg}");
+        assert!(svg.contains("\nlimit 3.5\n") && svg.contains("\nleft\n"));
     }
 
     #[test]
     fn a_strip_marks_where_the_paired_rows_disagree() {
         let rows = vec![("L mujoco".to_string(), vec![true, true, false, false]), ("L rapier".to_string(), vec![true, false, false, true])];
         let svg = contact_strip("contacts", 30.0, &rows);
-        // three filled cells, two disagreements in red
-        assert_eq!(svg.matches("<rect").count() - 1, 3 + 2, "{svg}");
+        // the background, four filled cells, two disagreements in red
+        assert_eq!(svg.matches("<rect").count(), 1 + 4 + 2, "{svg}");
         assert_eq!(svg.matches("fill=\"#FF0000\"").count(), 2);
     }
 }

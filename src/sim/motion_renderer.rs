@@ -13,6 +13,18 @@ use crate::robot::{RobotConfig, RobotMotion};
 pub struct MotionRenderer {
     pub width_px: u32,
     pub height_px: u32,
+    /// The camera's viewing direction: azimuth in the ground plane from +x, elevation (negative =
+    /// looking down), as MuJoCo's free camera takes them (degrees).
+    pub azimuth_deg: f64,
+    pub elevation_deg: f64,
+}
+
+impl MotionRenderer {
+    /// A renderer looking along `forward` (world, Z up).
+    pub fn looking_along(width_px: u32, height_px: u32, forward: nalgebra::Vector3<f64>) -> Self {
+        let f = forward.normalize();
+        Self { width_px, height_px, azimuth_deg: f.y.atan2(f.x).to_degrees(), elevation_deg: f.z.clamp(-1.0, 1.0).asin().to_degrees() }
+    }
 }
 
 impl MotionRenderer {
@@ -28,7 +40,7 @@ impl MotionRenderer {
             super::prepare_python(py, paths)?;
             let module = py.import("mimic_sim.render").map_err(call_err("import mimic_sim.render"))?;
             module
-                .call_method1("render_motion", (mjcf.to_string_lossy().to_string(), flat, frames.len(), w, h))
+                .call_method1("render_motion", (mjcf.to_string_lossy().to_string(), flat, frames.len(), w, h, 3.0, self.elevation_deg, self.azimuth_deg))
                 .and_then(|b| b.extract::<Vec<u8>>())
                 .map_err(call_err("render_motion"))
         })?;

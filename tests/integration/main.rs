@@ -16,3 +16,4 @@ mod retarget_continuity;
 mod video_in;
 mod track_video;
 mod world_video;
+mod validate_cli;
