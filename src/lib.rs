@@ -14,6 +14,7 @@ pub mod project;
 pub mod recon;
 pub mod report;
 pub mod retarget;
+pub mod smooth;
 pub mod robot;
 pub mod sim;
 pub mod track;

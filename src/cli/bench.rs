@@ -84,7 +84,7 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, config: &Config)
             mimic::io::MotionInput::Sam3d(_) => anyhow::bail!("{}: not a mocap clip; fix: name BVH or ASF/AMC files", clip.display()),
         };
         let name = clip.file_stem().map(|s| s.to_string_lossy().replace("dataset-1_", "").replace("_normal_001", "")).unwrap_or_default();
-        let row = mimic::recon::run(&name, &truth, &config.ground, &config.recon, seed)?;
+        let row = mimic::recon::run(&name, &truth, &config.ground, &config.smooth, &config.recon, seed)?;
         for (stage, m) in &row.stages {
             println!(
                 "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>11.2} {:>8.2}",
@@ -94,7 +94,7 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, config: &Config)
         rows.push(row);
     }
     println!("mean over {} clips:", rows.len());
-    for (k, (stage, _, _)) in mimic::recon::STAGES.iter().enumerate() {
+    for (k, (stage, _, _, _)) in mimic::recon::STAGES.iter().enumerate() {
         let mean = |f: &dyn Fn(&mimic::recon::ReconMetrics) -> f64| rows.iter().map(|r| f(&r.stages[k].1)).sum::<f64>() / rows.len().max(1) as f64;
         println!(
             "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>11.2} {:>8.2}",

@@ -59,7 +59,7 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
     if obs.frames.iter().flat_map(|f| &f.people).all(|p| p.track_id.is_none()) {
         assign_tracks(&mut obs, &config.track);
     }
-    let world = mimic::ground::run(&obs, &config.ground, &first.display().to_string())?;
+    let world = mimic::ground::run(&obs, &config.ground, &config.smooth, &first.display().to_string())?;
     let g = &world.plane;
     println!(
         "{}: ground from {} foot points (inlier RMS {:.0} mm): camera {:.2} m up, looking {:.1}° down, roll {:.1}°; {} people",

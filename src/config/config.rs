@@ -30,6 +30,7 @@ pub struct Config {
     pub track: TrackSection,
     pub perceive: PerceiveSection,
     pub ground: GroundSection,
+    pub smooth: SmoothSection,
     pub recon: ReconSection,
 }
 
@@ -116,7 +117,8 @@ pub struct GroundSection {
     /// foot seen from video moves ~0.3 m/s; 0 = height only, the paper's form).
     pub contact_speed_sigma_m_per_s: f64,
     /// Root optimisation weights (per frame, positions in m): slide (default 100), contact
-    /// (default 100), penetration (default 1000), root acceleration (default 10), the camera
+    /// (default 100), penetration (default 1000), root acceleration (default 100: at 10 the
+    /// contact terms put back frame-to-frame jitter the smoother had removed), the camera
     /// prior across the viewing ray (default 1) and along it (default 0.25: depth errs twice as
     /// much, so a quarter of the inverse variance), its floor under full contact (default 0.5:
     /// the camera still sees the root while a foot is down; at 0.05 the smoothing pulled a
@@ -130,9 +132,68 @@ pub struct GroundSection {
     pub aux_floor: f64,
     /// Outer iterations (contacts and penetrating points re-found; default 3).
     pub iterations: usize,
-    /// Ablation switches (default true): lock bone lengths per track; run the root optimisation.
+    /// Ablation switches (default true): lock bone lengths per track; smooth each track in the
+    /// rig's pose space (`[smooth]`); run the root optimisation.
     pub lock_bones: bool,
+    pub smooth: bool,
     pub optimise_root: bool,
+}
+
+/// The sliding-window smoother (src/smooth/, docs/world_motion.md): weights of its energy,
+/// Charbonnier scales, windows. Residuals are in SI units (m/s, m/s², rad/s, rad/s²).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SmoothSection {
+    /// Frames per window (default 60 = 2 s at 30 fps: longer than a gait cycle) and how many
+    /// frames consecutive windows share (default 10), stitched by `bound_weight`.
+    pub window_frames: usize,
+    pub overlap_frames: usize,
+    /// Gauss–Newton iterations per window (default 4; each reweights the Charbonnier terms).
+    pub iterations: usize,
+    /// λ_lat per rad² of a bone's turn from its per-frame estimate (default 1) and λ_root per m²
+    /// of the root's move (default 50): how far smoothing may move the estimate.
+    pub latent_weight: f64,
+    pub root_latent_weight: f64,
+    /// λ_bound (default 100): overlap frames stay at the previous window's answer.
+    pub bound_weight: f64,
+    /// λ of the Charbonnier terms on the root's velocity (default 0) and acceleration (default
+    /// 0.05), and on each bone's angular velocity (default 0) and angular acceleration (default
+    /// 0.01) × the joint's stiffness (trunk 1 … wrists 0.15). Chosen on `mimic bench recon`'s
+    /// mean over the 15 shared mocap clips (docs/world_motion.md gives the sweep).
+    pub velocity_weight: f64,
+    pub acceleration_weight: f64,
+    pub angular_velocity_weight: f64,
+    pub angular_acceleration_weight: f64,
+    /// ρ(x) = sqrt(β|x|² + s²): β (default 1) and each term's scale s, below which ρ is
+    /// quadratic and above which it grows linearly (defaults: 1 m/s, 10 m/s², 3 rad/s,
+    /// 30 rad/s²: about what a person's joints reach, so real motion is not flattened).
+    pub charbonnier_beta: f64,
+    pub velocity_scale_m_per_s: f64,
+    pub acceleration_scale_m_per_s2: f64,
+    pub angular_velocity_scale_rad_s: f64,
+    pub angular_acceleration_scale_rad_s2: f64,
+}
+
+impl Default for SmoothSection {
+    fn default() -> Self {
+        Self {
+            window_frames: 60,
+            overlap_frames: 10,
+            iterations: 4,
+            latent_weight: 1.0,
+            root_latent_weight: 50.0,
+            bound_weight: 100.0,
+            velocity_weight: 0.0,
+            acceleration_weight: 0.05,
+            angular_velocity_weight: 0.0,
+            angular_acceleration_weight: 0.01,
+            charbonnier_beta: 1.0,
+            velocity_scale_m_per_s: 1.0,
+            acceleration_scale_m_per_s2: 10.0,
+            angular_velocity_scale_rad_s: 3.0,
+            angular_acceleration_scale_rad_s2: 30.0,
+        }
+    }
 }
 
 impl Default for GroundSection {
@@ -149,12 +210,13 @@ impl Default for GroundSection {
             slide_weight: 100.0,
             contact_weight: 100.0,
             penetration_weight: 1000.0,
-            smooth_weight: 10.0,
+            smooth_weight: 100.0,
             aux_across_view_weight: 1.0,
             aux_along_view_weight: 0.25,
             aux_floor: 0.5,
             iterations: 3,
             lock_bones: true,
+            smooth: true,
             optimise_root: true,
         }
     }

@@ -2,4 +2,4 @@
 
 mod config;
 
-pub use config::{Config, ConfigError, GroundSection, ReconSection, InputSection, RetargetSection, RobotSection, TrackSection, PerceiveSection, ValidateSection};
+pub use config::{Config, ConfigError, GroundSection, ReconSection, SmoothSection, InputSection, RetargetSection, RobotSection, TrackSection, PerceiveSection, ValidateSection};

@@ -8,7 +8,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::{FootPoints, GroundError, GroundPlane, GroundWeights, PlaneFit, RootProblem, fit_ground_plane, optimise_root};
 use crate::body::{BodyJoint, HumanMotion, lock_bones};
-use crate::config::GroundSection;
+use crate::config::{GroundSection, SmoothSection};
 use crate::perceive::Observations;
 
 /// One person in the world.
@@ -49,7 +49,7 @@ struct Segment {
 const FEET: [[BodyJoint; 2]; 2] = [[BodyJoint::LeftHeel, BodyJoint::LeftToe], [BodyJoint::RightHeel, BodyJoint::RightToe]];
 
 /// Runs the stage; `source_name` names the input in errors.
-pub fn run(obs: &Observations, cfg: &GroundSection, source_name: &str) -> Result<WorldMotions, GroundError> {
+pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, source_name: &str) -> Result<WorldMotions, GroundError> {
     let mut segments = track_segments(obs, cfg);
     if segments.is_empty() {
         let longest = track_lengths(obs).into_iter().max().unwrap_or(0);
@@ -63,7 +63,12 @@ pub fn run(obs: &Observations, cfg: &GroundSection, source_name: &str) -> Result
     let mut people = Vec::with_capacity(segments.len());
     for (seg, shift) in segments.into_iter().zip(shifts) {
         let motion = world_motion(&seg, &world_from_camera, obs)?;
-        let mut motion = if cfg.lock_bones { lock_bones(&motion)?.0 } else { motion };
+        let motion = if cfg.lock_bones { lock_bones(&motion)?.0 } else { motion };
+        let mut motion = if cfg.smooth {
+            crate::smooth::run(&motion, smooth).map_err(|e| GroundError::Track { source_name: source_name.into(), track: seg.track_id, frame: seg.first_frame, reason: format!("smoothing: {e}") })?.motion
+        } else {
+            motion
+        };
         let super::RootSolution { offsets, contact } =
             ground_root(&motion, &camera_in_world.coords, &weights, cfg.optimise_root).ok_or_else(|| GroundError::Solve { source_name: source_name.into(), reason: format!("track {}", seg.track_id) })?;
         let n = motion.n_joints();
@@ -307,7 +312,7 @@ mod tests {
     #[test]
     fn two_people_on_one_floor_at_different_depths_both_stand_on_the_shared_plane() {
         let cfg = GroundSection::default();
-        let w = run(&scene(1.0), &cfg, "synthetic").unwrap();
+        let w = run(&scene(1.0), &cfg, &SmoothSection::default(), "synthetic").unwrap();
         assert!((w.plane.camera_height_m - 1.5).abs() < 0.03, "{:?}", w.plane);
         assert!((w.plane.camera_pitch_down_rad - 15f64.to_radians()).abs() < 0.01, "{:?}", w.plane);
         for track in [1, 2] {
@@ -319,7 +324,7 @@ mod tests {
     #[test]
     fn a_person_placed_too_far_is_moved_along_its_ray_onto_the_floor() {
         let cfg = GroundSection::default();
-        let w = run(&scene(1.2), &cfg, "synthetic").unwrap();
+        let w = run(&scene(1.2), &cfg, &SmoothSection::default(), "synthetic").unwrap();
         let far = w.people.iter().find(|p| p.track_id == 2).unwrap();
         // from 1.2× its true distance back to 1.0×: a shift of 1/1.2 − 1 of the seen distance
         assert!((far.depth_shift - (1.0 / 1.2 - 1.0)).abs() < 0.03, "shift {}", far.depth_shift);
@@ -334,7 +339,7 @@ mod tests {
         for f in &mut o.frames {
             f.people.truncate(1);
         }
-        let err = run(&o, &GroundSection::default(), "clip.npz").unwrap_err().to_string();
+        let err = run(&o, &GroundSection::default(), &SmoothSection::default(), "clip.npz").unwrap_err().to_string();
         assert!(err.contains("clip.npz") && err.contains("fix:") && err.contains("longest 5"), "{err}");
     }
 }

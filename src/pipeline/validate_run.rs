@@ -199,7 +199,7 @@ fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut d
             if obs.frames.iter().flat_map(|f| &f.people).all(|p| p.track_id.is_none()) {
                 assign_tracks(&mut obs, &config.track);
             }
-            let world = crate::ground::run(&obs, &config.ground, &input.display().to_string())?;
+            let world = crate::ground::run(&obs, &config.ground, &config.smooth, &input.display().to_string())?;
             progress.finish("world");
             stages.push(("world".to_string(), t.elapsed().as_secs_f64()));
             let people = world

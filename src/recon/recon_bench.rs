@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use super::{ReconMetrics, VirtualCamera, measure, observe};
 use crate::body::HumanMotion;
-use crate::config::{GroundSection, ReconSection};
+use crate::config::{GroundSection, ReconSection, SmoothSection};
 use crate::ground::GroundError;
 
 /// One clip's figures per stage of the ablation.
@@ -20,20 +20,20 @@ pub struct ReconRow {
     pub world_s: f64,
 }
 
-/// The ablation's stages: (name, lock bones, optimise the root).
-pub const STAGES: [(&str, bool, bool); 3] = [("raw", false, false), ("+locking", true, false), ("+root opt", true, true)];
+/// The ablation's stages: (name, lock bones, smooth, optimise the root).
+pub const STAGES: [(&str, bool, bool, bool); 4] = [("raw", false, false, false), ("+locking", true, false, false), ("+smoothing", true, true, false), ("+root opt", true, true, true)];
 
 /// Runs the benchmark on one ground-truth motion (world, Z up).
-pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, cfg: &ReconSection, seed: u64) -> Result<ReconRow, GroundError> {
+pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, smooth: &SmoothSection, cfg: &ReconSection, seed: u64) -> Result<ReconRow, GroundError> {
     let camera = VirtualCamera::beside(truth, cfg);
     let obs = observe(truth, &camera, cfg, seed);
     let mut stages = Vec::new();
     let mut world_s = 0.0;
-    for (name, lock, opt) in STAGES {
-        let g = GroundSection { lock_bones: lock, optimise_root: opt, ..ground.clone() };
+    for (name, lock, smoothing, opt) in STAGES {
+        let g = GroundSection { lock_bones: lock, smooth: smoothing, optimise_root: opt, ..ground.clone() };
         let t0 = std::time::Instant::now();
-        let world = crate::ground::run(&obs, &g, clip)?;
-        if lock && opt {
+        let world = crate::ground::run(&obs, &g, smooth, clip)?;
+        if lock && smoothing && opt {
             world_s = t0.elapsed().as_secs_f64();
         }
         let person = world.people.first().ok_or_else(|| GroundError::NoUsableTrack { source_name: clip.into(), min_frames: g.min_track_frames, longest: 0 })?;
@@ -81,7 +81,7 @@ mod tests {
 
     #[test]
     fn without_degradation_the_raw_reconstruction_is_the_mocap() {
-        let row = run("walker", &walker(), &GroundSection::default(), &clean(), 7).unwrap();
+        let row = run("walker", &walker(), &GroundSection::default(), &SmoothSection::default(), &clean(), 7).unwrap();
         let raw = &row.stages[0].1;
         assert!(raw.w_mpjpe100_mm < 0.5 && raw.rte_percent < 0.05, "{raw:?}");
         assert!((raw.jitter_10m_s3 - raw.truth_jitter_10m_s3).abs() < 0.01 * raw.truth_jitter_10m_s3.max(1.0), "{raw:?}");
@@ -90,13 +90,13 @@ mod tests {
     #[test]
     fn the_degradation_is_seeded_and_the_root_optimisation_puts_the_feet_on_the_ground() {
         let (truth, cfg, ground) = (walker(), ReconSection::default(), GroundSection::default());
-        let a = run("walker", &truth, &ground, &cfg, 3).unwrap();
-        let b = run("walker", &truth, &ground, &cfg, 3).unwrap();
-        let c = run("walker", &truth, &ground, &cfg, 4).unwrap();
+        let a = run("walker", &truth, &ground, &SmoothSection::default(), &cfg, 3).unwrap();
+        let b = run("walker", &truth, &ground, &SmoothSection::default(), &cfg, 3).unwrap();
+        let c = run("walker", &truth, &ground, &SmoothSection::default(), &cfg, 4).unwrap();
         assert_eq!(serde_json::to_string(&a.stages).unwrap(), serde_json::to_string(&b.stages).unwrap());
         assert_ne!(serde_json::to_string(&a.stages).unwrap(), serde_json::to_string(&c.stages).unwrap());
         // degraded: errors of the size FACTS §7 describes, and the penetration term works
-        let (raw, opt) = (&a.stages[0].1, &a.stages[2].1);
+        let (raw, opt) = (&a.stages[0].1, &a.stages.last().expect("stages").1);
         assert!(raw.wa_mpjpe100_mm > 20.0 && raw.jitter_10m_s3 > 5.0 * raw.truth_jitter_10m_s3, "{raw:?}");
         assert!(opt.penetration_mean_mm < 0.5 * raw.penetration_mean_mm && opt.penetration_mean_mm < 5.0, "{raw:?} → {opt:?}");
     }

@@ -22,7 +22,7 @@ fn world_motions_reproject_onto_the_landmarks_they_came_from_and_retarget_per_pe
     let dir = tempfile::tempdir().unwrap();
     let file = tracked_observations(dir.path());
     let obs = Observations::read(&file).unwrap();
-    let world = mimic::ground::run(&obs, &GroundSection::default(), "clip").unwrap();
+    let world = mimic::ground::run(&obs, &GroundSection::default(), &mimic::config::SmoothSection::default(), "clip").unwrap();
     assert_eq!(world.people.len(), 2);
     let camera_from_world = world.world_from_camera.inverse();
     let k = obs.intrinsics;
