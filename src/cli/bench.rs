@@ -103,7 +103,12 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, config: &Config)
     }
     let frames: usize = rows.iter().map(|r| r.frames).sum();
     let secs: f64 = rows.iter().map(|r| r.world_s).sum();
-    println!("world stage (segments, ground, locking, root optimisation): {:.0} frames/s over {frames} frames (seed {seed})", frames as f64 / secs.max(1e-9));
+    println!("world stage (segments, ground, locking, smoothing, root optimisation): {:.0} frames/s over {frames} frames (seed {seed})", frames as f64 / secs.max(1e-9));
+    // each ablation row's own wall time, one thread: the baseline is the raw stage in the same run
+    let per_stage: Vec<f64> = (0..mimic::recon::STAGES.len()).map(|k| rows.iter().map(|r| r.stage_s[k]).sum::<f64>()).collect();
+    let fps: Vec<String> = mimic::recon::STAGES.iter().zip(&per_stage).map(|(s, t)| format!("{} {:.0}", s.0, frames as f64 / t.max(1e-9))).collect();
+    let added = (per_stage[3] - per_stage[1]).max(1e-9);
+    println!("frames/s per row: {}; smoothing + root optimisation alone {:.0} frames/s (the full stage takes {:.2}× the raw one)", fps.join(", "), frames as f64 / added, per_stage[3] / per_stage[0].max(1e-9));
     if let Some(path) = json {
         std::fs::write(&path, serde_json::to_string_pretty(&serde_json::json!({ "schema": "mimic.recon.v1", "seed": seed, "clips": rows }))? + "\n")?;
     }

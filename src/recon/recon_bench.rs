@@ -18,6 +18,8 @@ pub struct ReconRow {
     pub stages: Vec<(String, ReconMetrics)>,
     /// Wall time of the full world stage (s).
     pub world_s: f64,
+    /// Wall time of the world stage at each ablation stage, in `STAGES` order (s).
+    pub stage_s: Vec<f64>,
 }
 
 /// The ablation's stages: (name, lock bones, smooth, optimise the root).
@@ -29,17 +31,20 @@ pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, smooth: &Smo
     let obs = observe(truth, &camera, cfg, seed);
     let mut stages = Vec::new();
     let mut world_s = 0.0;
+    let mut stage_s = Vec::new();
     for (name, lock, smoothing, opt) in STAGES {
         let g = GroundSection { lock_bones: lock, smooth: smoothing, optimise_root: opt, ..ground.clone() };
         let t0 = std::time::Instant::now();
         let world = crate::ground::run(&obs, &g, smooth, clip)?;
+        let secs = t0.elapsed().as_secs_f64();
+        stage_s.push(secs);
         if lock && smoothing && opt {
-            world_s = t0.elapsed().as_secs_f64();
+            world_s = secs;
         }
         let person = world.people.first().ok_or_else(|| GroundError::NoUsableTrack { source_name: clip.into(), min_frames: g.min_track_frames, longest: 0 })?;
         stages.push((name.to_string(), measure(truth, &person.motion)));
     }
-    Ok(ReconRow { clip: clip.to_string(), frames: truth.n_frames, stages, world_s })
+    Ok(ReconRow { clip: clip.to_string(), frames: truth.n_frames, stages, world_s, stage_s })
 }
 
 #[cfg(test)]

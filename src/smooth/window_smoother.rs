@@ -10,12 +10,12 @@
 //! Log(R_t+1 R_tᵀ)·fps, α = (ω_t+1 − ω_t)·fps per bone; ρ(x) = sqrt(β|x|² + s²), the
 //! generalised Charbonnier; w_j per joint (trunk stiff, hands light). E separates into the root
 //! and one part per bone; each part is Gauss–Newton with the ρ terms reweighted every iteration
-//! (IRLS: its gradient is E's exact gradient), one banded sparse Cholesky per iteration, and a
+//! (IRLS: its gradient is E's exact gradient), one banded Cholesky per iteration, and a
 //! backtracking step on E. Windows overlap: a window's last frames are solved again by the next.
 
 use nalgebra::{DVector, Matrix3, Vector3};
-use nalgebra_sparse::{CooMatrix, CscMatrix, factorization::CscCholesky};
 
+use super::banded_cholesky::BandedSpd;
 use super::bone_rig::{BoneRig, RigPose};
 use super::so3::{exp, left_jacobian_inv, log, right_jacobian_inv};
 use crate::body::{BodyJoint, HumanMotion, JointSource};
@@ -117,12 +117,16 @@ pub(crate) enum Group {
     Bone(usize),
 }
 
-/// Normal equations H Δ = −g of ½ Σ w |r|² (3 columns per frame of one group).
+/// Normal equations H Δ = −g of ½ Σ w |r|² (3 columns per frame of one group; H couples
+/// frames at most two apart).
 struct Normal {
     n: usize,
-    h: Vec<(usize, usize, f64)>,
+    h: BandedSpd,
     g: DVector<f64>,
 }
+
+/// H's bandwidth: 3 columns a frame, terms spanning three frames.
+const BANDWIDTH: usize = 8;
 
 impl Normal {
     /// Adds one weighted 3-vector residual r with Jacobian blocks (first column, 3×3 block).
@@ -132,11 +136,14 @@ impl Normal {
             for k in 0..3 {
                 self.g[ci + k] += gi[k];
             }
-            for (cj, jj) in blocks {
+            for (cj, jj) in blocks.iter().filter(|(cj, _)| cj <= ci) {
                 let hij = w * ji.transpose() * jj;
                 for a in 0..3 {
                     for b in 0..3 {
-                        self.h.push((ci + a, cj + b, hij[(a, b)]));
+                        // each (ci, cj) pair with ci > cj stands for its mirror too
+                        if ci != cj || a >= b {
+                            self.h.add(ci + a, cj + b, hij[(a, b)]);
+                        }
                     }
                 }
             }
@@ -187,7 +194,7 @@ impl Problem<'_> {
             let mut e = e0;
             for _ in 0..self.cfg.iterations {
                 let normal = self.normal(w, group, &poses);
-                let step = solve_normal(&normal).ok_or(SmoothError::Singular { first: w.first, last: w.first + w.len - 1 })?;
+                let step = solve_normal(normal).ok_or(SmoothError::Singular { first: w.first, last: w.first + w.len - 1 })?;
                 // backtracking on E: the IRLS model may overshoot where ρ bends
                 let mut alpha = 1.0;
                 let mut accepted = false;
@@ -233,7 +240,7 @@ impl Problem<'_> {
     /// The group's part of E at `poses` (the module doc's energy).
     pub(crate) fn energy(&self, w: &Window, group: Group, poses: &[RigPose]) -> f64 {
         let mut e = 0.0;
-        self.terms(w, group, poses, &mut |kind, r, _| {
+        self.terms(w, group, poses, false, &mut |kind, r, _| {
             e += match kind {
                 Term::Quadratic(lambda) => lambda * r.norm_squared(),
                 Term::Robust(lambda, scale) => lambda * self.rho(r, scale).0,
@@ -245,8 +252,8 @@ impl Problem<'_> {
     /// The group's normal equations at `poses` (δ = 0 there); g is the exact gradient of E.
     fn normal(&self, w: &Window, group: Group, poses: &[RigPose]) -> Normal {
         let n = 3 * w.len;
-        let mut normal = Normal { n, h: Vec::new(), g: DVector::zeros(n) };
-        self.terms(w, group, poses, &mut |kind, r, blocks| {
+        let mut normal = Normal { n, h: BandedSpd::zeros(n, BANDWIDTH), g: DVector::zeros(n) };
+        self.terms(w, group, poses, true, &mut |kind, r, blocks| {
             let weight = match kind {
                 Term::Quadratic(lambda) => 2.0 * lambda,
                 Term::Robust(lambda, scale) => lambda * self.rho(r, scale).1,
@@ -256,10 +263,12 @@ impl Problem<'_> {
         normal
     }
 
-    /// Visits every residual of `group` with its kind and Jacobian blocks (at δ = 0 about `poses`;
-    /// columns 3t.. for window frame t).
-    fn terms(&self, w: &Window, group: Group, poses: &[RigPose], visit: &mut dyn FnMut(Term, &Vector3<f64>, &[(usize, Matrix3<f64>)])) {
+    /// Visits every residual of `group` with its kind and, when `jacobians`, its Jacobian blocks
+    /// (at δ = 0 about `poses`; columns 3t.. for window frame t; else the blocks are empty).
+    fn terms(&self, w: &Window, group: Group, poses: &[RigPose], jacobians: bool, visit: &mut dyn FnMut(Term, &Vector3<f64>, &[(usize, Matrix3<f64>)])) {
         let (cfg, fps, f2) = (self.cfg, self.fps, self.fps * self.fps);
+        let jl = |phi: &Vector3<f64>| if jacobians { left_jacobian_inv(phi) } else { Matrix3::zeros() };
+        let jr = |phi: &Vector3<f64>| if jacobians { right_jacobian_inv(phi) } else { Matrix3::zeros() };
         let id = Matrix3::identity();
         match group {
             Group::Root => {
@@ -286,21 +295,21 @@ impl Problem<'_> {
                 let omega = |t: usize| log(&(rot(t + 1) * rot(t).inverse()));
                 for t in 0..w.len {
                     let phi = log(&(rot(t) * self.estimate[w.first + t].rotations[j].inverse()));
-                    visit(Term::Quadratic(cfg.latent_weight), &phi, &[(3 * t, left_jacobian_inv(&phi))]);
+                    visit(Term::Quadratic(cfg.latent_weight), &phi, &[(3 * t, jl(&phi))]);
                     if let Some(b) = w.bound.get(t) {
                         let phi = log(&(rot(t) * b.rotations[j].inverse()));
-                        visit(Term::Quadratic(cfg.bound_weight), &phi, &[(3 * t, left_jacobian_inv(&phi))]);
+                        visit(Term::Quadratic(cfg.bound_weight), &phi, &[(3 * t, jl(&phi))]);
                     }
                     if t + 1 < w.len {
                         let o = omega(t);
-                        visit(Term::Robust(wj * cfg.angular_velocity_weight, cfg.angular_velocity_scale_rad_s), &(o * fps), &[(3 * (t + 1), left_jacobian_inv(&o) * fps), (3 * t, -right_jacobian_inv(&o) * fps)]);
+                        visit(Term::Robust(wj * cfg.angular_velocity_weight, cfg.angular_velocity_scale_rad_s), &(o * fps), &[(3 * (t + 1), jl(&o) * fps), (3 * t, -jr(&o) * fps)]);
                     }
                     if t >= 1 && t + 1 < w.len {
                         let (o1, o0) = (omega(t), omega(t - 1));
                         let blocks = [
-                            (3 * (t + 1), left_jacobian_inv(&o1) * f2),
-                            (3 * t, (-right_jacobian_inv(&o1) - left_jacobian_inv(&o0)) * f2),
-                            (3 * (t - 1), right_jacobian_inv(&o0) * f2),
+                            (3 * (t + 1), jl(&o1) * f2),
+                            (3 * t, (-jr(&o1) - jl(&o0)) * f2),
+                            (3 * (t - 1), jr(&o0) * f2),
                         ];
                         visit(Term::Robust(wj * cfg.angular_acceleration_weight, cfg.angular_acceleration_scale_rad_s2), &((o1 - o0) * f2), &blocks);
                     }
@@ -310,20 +319,15 @@ impl Problem<'_> {
     }
 }
 
-/// x = H⁻¹g by sparse Cholesky (H is banded: two frames each side).
-fn solve_normal(normal: &Normal) -> Option<DVector<f64>> {
-    let mut coo = CooMatrix::new(normal.n, normal.n);
-    for &(i, j, v) in &normal.h {
-        coo.push(i, j, v);
-    }
+/// x = H⁻¹g by banded Cholesky.
+fn solve_normal(normal: Normal) -> Option<DVector<f64>> {
+    let mut h = normal.h;
     // a tiny ridge keeps H positive definite where a term vanishes (e.g. a zero weight)
     for i in 0..normal.n {
-        coo.push(i, i, 1e-9);
+        h.add(i, i, 1e-9);
     }
-    let chol = CscCholesky::factor(&CscMatrix::from(&coo)).ok()?;
-    let x = chol.solve(&nalgebra::DMatrix::from_column_slice(normal.n, 1, normal.g.as_slice()));
-    let x = DVector::from_column_slice(x.as_slice());
-    x.iter().all(|v| v.is_finite()).then_some(x)
+    let x = h.solve(normal.g.as_slice())?;
+    x.iter().all(|v| v.is_finite()).then(|| DVector::from_vec(x))
 }
 
 /// A residual's penalty: λ|r|², or λ·ρ(r) with ρ's scale.
