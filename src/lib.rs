@@ -12,6 +12,7 @@ pub mod perceive;
 pub mod pipeline;
 pub mod project;
 pub mod recon;
+pub mod regress;
 pub mod report;
 pub mod retarget;
 pub mod smooth;

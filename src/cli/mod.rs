@@ -3,6 +3,7 @@
 mod bench;
 mod check;
 mod inspect;
+mod regress;
 mod retarget;
 mod robot_info;
 mod track;
@@ -15,6 +16,7 @@ use clap::{Parser, Subcommand};
 pub use bench::BenchArgs;
 pub use check::CheckArgs;
 pub use inspect::InspectArgs;
+pub use regress::RegressArgs;
 pub use retarget::RetargetArgs;
 pub use robot_info::RobotArgs;
 pub use track::TrackArgs;
@@ -45,6 +47,8 @@ pub struct Cli {
 pub enum Command {
     /// The whole pipeline on a video, an observation/3DB file or mocap: report.html, report.json, MCAP, preview.mp4.
     Validate(ValidateArgs),
+    /// Run scenario suites against a baseline (nightly physics regression); --merge joins shards.
+    Regress(RegressArgs),
     /// Facts about the robot model: joints, limits, feet, mass.
     Robot(RobotArgs),
     /// What an input file holds: kind, fps, frames, people, joints, height, duration, distance.
@@ -64,6 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     let config = mimic::config::Config::load(cli.config.as_deref(), &cli.overrides)?;
     match cli.command {
         Command::Validate(args) => validate::run(args, &config),
+        Command::Regress(args) => regress::run(args, &config),
         Command::Robot(args) => robot_info::run(args, &config),
         Command::Inspect(args) => inspect::run(args, &config),
         Command::Check(args) => check::run(args, &config),

@@ -159,6 +159,7 @@ fn track_section(h: &mut String, t: &TrackRun, rt: &super::RunTrack, run: &Valid
     let pen = vec![("deepest contact".to_string(), s.penetration_mm.clone())];
     figure(h, "penetration", "Deepest robot–ground penetration per frame (MuJoCo replay).", &line_chart("Ground penetration", "mm", fps, &as_curves(&pen), Some(r.thresholds.max_penetration_mm)));
     figure(h, "joint_limit_margin", "Distance to the nearest joint limit: the smallest over all joints, and the four joints that come closest.", &line_chart("Joint-limit margin", "rad", fps, &as_curves(&margin_curves(&s.joint_margin_rad)), Some(0.0)));
+    joint_margin_table(h, &s.joint_margin_rad, fps, t.first_frame);
     let acc = vec![("pelvis".to_string(), s.pelvis_acceleration_g.clone())];
     figure(h, "pelvis_acceleration", "Pelvis acceleration from second differences of its origin.", &line_chart("Pelvis acceleration", "g", fps, &as_curves(&acc), Some(r.thresholds.max_pelvis_acceleration_g)));
     let assist = vec![("assist force".to_string(), s.assist_force_fraction.clone())];
@@ -174,6 +175,16 @@ fn track_section(h: &mut String, t: &TrackRun, rt: &super::RunTrack, run: &Valid
     let files: Vec<String> = rt.files.values().map(|f| format!("<code>{}</code>", esc(f))).collect();
     let _ = writeln!(h, "<p>Files: {}.</p>", files.join(", "));
     let _ = run;
+}
+
+/// Per joint: its smallest margin to a limit over the clip, and where (collapsed; 29 rows).
+fn joint_margin_table(h: &mut String, margins: &[(String, Vec<f64>)], fps: f64, offset: usize) {
+    h.push_str("<details><summary>Joint-limit margin per joint</summary><table><tr><th>joint</th><th>smallest margin (rad)</th><th>at input frame</th></tr>\n");
+    for (name, m) in margins {
+        let (f, v) = m.iter().enumerate().fold((0, f64::INFINITY), |a, (f, v)| if *v < a.1 { (f, *v) } else { a });
+        let _ = writeln!(h, "<tr><td>{}</td><td>{v:.3}</td><td>{} ({:.2} s)</td></tr>", esc(name), f + offset, f as f64 / fps);
+    }
+    h.push_str("</table></details>\n");
 }
 
 /// The per-frame minimum over joints, then the four joints with the smallest margin.

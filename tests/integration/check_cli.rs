@@ -97,27 +97,6 @@ fn standing_csv(dir: &Path, lift_m: f64) -> PathBuf {
     p
 }
 
-/// Every key path of a JSON value, objects only ("a.b.c"), arrays through their first element.
-pub fn key_paths(v: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
-    match v {
-        serde_json::Value::Object(map) => {
-            for (k, x) in map {
-                let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-                out.push(p.clone());
-                if !(k == "joint_rmse_rad" || k == "by_joint") {
-                    key_paths(x, &p, out);
-                }
-            }
-        }
-        serde_json::Value::Array(a) => {
-            if let Some(x) = a.first() {
-                key_paths(x, &format!("{prefix}[]"), out);
-            }
-        }
-        _ => {}
-    }
-}
-
 #[test]
 fn check_passes_a_standing_robot_and_writes_the_v1_report() {
     let dir = tempfile::tempdir().unwrap();
@@ -131,7 +110,7 @@ fn check_passes_a_standing_robot_and_writes_the_v1_report() {
     assert_eq!(report["input"]["kind"], "g1_csv_unitree");
     assert_eq!(report["verdict"], "pass");
     let mut keys = Vec::new();
-    key_paths(&report, "", &mut keys);
+    crate::common::key_paths(&report, "", &["joint_rmse_rad", "by_joint"], &mut keys);
     keys.retain(|k| !k.starts_with("engines.") && !k.starts_with("timing_s."));
     keys.sort();
     let golden_path = crate::common::paths().root.join("tests/golden/report_v1_keys.txt");

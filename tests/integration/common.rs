@@ -46,3 +46,25 @@ pub fn random_pose(rng: &mut StdRng) -> Isometry3<f64> {
     );
     Isometry3::from_parts(Translation3::from(t), UnitQuaternion::from_quaternion(q))
 }
+
+/// Key paths of a JSON value, arrays collapsed to `[]`; maps under the keys in `named` (keyed by
+/// joint or link names) are listed but not descended.
+pub fn key_paths(v: &serde_json::Value, prefix: &str, named: &[&str], out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Object(map) => {
+            for (k, x) in map {
+                let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                out.push(p.clone());
+                if !named.contains(&k.as_str()) {
+                    key_paths(x, &p, named, out);
+                }
+            }
+        }
+        serde_json::Value::Array(a) => {
+            if let Some(x) = a.first() {
+                key_paths(x, &format!("{prefix}[]"), named, out);
+            }
+        }
+        _ => {}
+    }
+}

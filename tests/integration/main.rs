@@ -17,3 +17,4 @@ mod video_in;
 mod track_video;
 mod world_video;
 mod validate_cli;
+mod regress_cli;

@@ -204,7 +204,7 @@ fn retarget_writes_both_csv_layouts_and_refuses_bad_input_with_exit_2() {
         // collision pairs and of the correspondences' links are data, not schema)
         let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("retarget.json")).unwrap()).unwrap();
         let mut keys = Vec::new();
-        crate::check_cli::key_paths(&stats, "", &mut keys);
+        crate::common::key_paths(&stats, "", &["joint_rmse_rad", "by_joint"], &mut keys);
         keys.retain(|k| !["active_collision_constraints.", "fidelity.position_error_mm.", "fidelity.jerk_ratio_by_link."].iter().any(|p| k.starts_with(p)));
         keys.sort();
         let golden_path = crate::common::paths().root.join("tests/golden/retarget_json_keys.txt");

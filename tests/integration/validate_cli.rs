@@ -70,35 +70,13 @@ fn a_mocap_walk_validates_end_to_end_and_passes() {
     assert!((0..31).all(|f| (a.root_in_world[f] - b.root_in_world[f]).norm() < 1e-6));
 }
 
-/// Key paths of a JSON value, arrays collapsed to `[]`; maps keyed by names are not descended.
-fn key_paths(v: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
-    const NAMED: [&str; 6] = ["joint_rmse_rad", "by_joint", "position_error_mm", "jerk_ratio_by_link", "stage1_drift_max_by_task_m", "files"];
-    match v {
-        serde_json::Value::Object(map) => {
-            for (k, x) in map {
-                let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-                out.push(p.clone());
-                if !NAMED.contains(&k.as_str()) {
-                    key_paths(x, &p, out);
-                }
-            }
-        }
-        serde_json::Value::Array(a) => {
-            if let Some(x) = a.first() {
-                key_paths(x, &format!("{prefix}[]"), out);
-            }
-        }
-        _ => {}
-    }
-}
-
 #[test]
 fn validate_report_json_keeps_its_golden_structure() {
     let (_, out, o) = mocap_run();
     assert_eq!(o.status.code(), Some(0), "{}", text(o));
     let r = report(out);
     let mut keys = Vec::new();
-    key_paths(&r, "", &mut keys);
+    crate::common::key_paths(&r, "", &["joint_rmse_rad", "by_joint", "position_error_mm", "jerk_ratio_by_link", "stage1_drift_max_by_task_m", "files"], &mut keys);
     // redacted: timings, versions, the engines' gains and the config (each documented elsewhere)
     keys.retain(|k| !["engines.", "timing_s.", "versions.", "config.", "thresholds."].iter().any(|p| k.starts_with(p)));
     keys.sort();
