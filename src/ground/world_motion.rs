@@ -50,6 +50,7 @@ const FEET: [[BodyJoint; 2]; 2] = [[BodyJoint::LeftHeel, BodyJoint::LeftToe], [B
 
 /// Runs the stage; `source_name` names the input in errors.
 pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, source_name: &str) -> Result<WorldMotions, GroundError> {
+    check_finite(obs, source_name)?;
     let mut segments = track_segments(obs, cfg);
     if segments.is_empty() {
         let longest = track_lengths(obs).into_iter().max().unwrap_or(0);
@@ -90,6 +91,23 @@ pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, sour
     }
     people.sort_by_key(|p| p.track_id);
     Ok(WorldMotions { plane, world_from_camera, people })
+}
+
+/// A non-finite camera-frame keypoint is an error naming the input frame, track and keypoint.
+fn check_finite(obs: &Observations, source_name: &str) -> Result<(), GroundError> {
+    for (f, frame) in obs.frames.iter().enumerate() {
+        for p in &frame.people {
+            if let Some(k) = p.keypoints_in_camera.iter().position(|k| !k.iter().all(|v| v.is_finite())) {
+                return Err(GroundError::Track {
+                    source_name: source_name.into(),
+                    track: p.track_id.unwrap_or(usize::MAX),
+                    frame: f,
+                    reason: format!("keypoint {k} of {} is not finite; fix: re-run the pose backend on this clip, or drop the frame from the file", obs.keypoint_set.name()),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 fn track_lengths(obs: &Observations) -> Vec<usize> {
@@ -341,5 +359,30 @@ mod tests {
         }
         let err = run(&o, &GroundSection::default(), &SmoothSection::default(), "clip.npz").unwrap_err().to_string();
         assert!(err.contains("clip.npz") && err.contains("fix:") && err.contains("longest 5"), "{err}");
+    }
+
+    /// Documented fallbacks: people who never touch the ground (everyone in the air) get the
+    /// plane through their lowest feet; a non-finite keypoint is an error naming track and frame.
+    #[test]
+    fn all_feet_in_the_air_and_a_nan_keypoint_do_not_panic() {
+        let mut o = scene(1.0);
+        // everyone 0.5 m up (the camera cannot tell): the plane goes under their feet
+        let cam = camera();
+        let up_in_camera = cam.rotation * Vector3::z();
+        for f in &mut o.frames {
+            for p in &mut f.people {
+                for k in &mut p.keypoints_in_camera {
+                    *k += 0.5 * up_in_camera;
+                }
+            }
+        }
+        let w = run(&o, &GroundSection::default(), &SmoothSection::default(), "air.npz").unwrap();
+        assert!((w.plane.camera_height_m - 1.0).abs() < 0.05, "{:?}", w.plane);
+        let mut o = scene(1.0);
+        o.frames[10].people[0].keypoints_in_camera[27].x = f64::NAN;
+        match run(&o, &GroundSection::default(), &SmoothSection::default(), "nan.npz") {
+            Err(e) => assert!(e.to_string().contains("nan.npz") && e.to_string().contains("frame 10") && e.to_string().contains("fix:"), "{e}"),
+            Ok(w) => assert!(w.people.iter().all(|p| p.motion.positions.iter().all(|x| x.iter().all(|v| v.is_finite()))), "NaN reached the world motion"),
+        }
     }
 }
