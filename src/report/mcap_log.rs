@@ -1,12 +1,13 @@
 //! `<stem>.mcap`: the run as a Foxglove log, one message per frame and channel, log time = the
 //! frame's time. `/tf` carries `foxglove.FrameTransforms` (every G1 link and every human joint
-//! under `world`; quaternions xyzw as Foxglove defines them); per track, JSON channels with their
-//! JSON schemas: joint states, contact flags, per-frame metrics.
+//! under `world`; quaternions xyzw as Foxglove defines them); per track, the human skeleton as
+//! `foxglove.SceneUpdate` lines (the 3D panel draws it) and JSON channels with their JSON
+//! schemas: joint states, contact flags, per-frame metrics.
 
 use std::path::Path;
 use std::sync::Arc;
 
-use foxglove::messages::{FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3};
+use foxglove::messages::{Color, FrameTransform, FrameTransforms, LinePrimitive, Point3, Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3};
 use foxglove::{Context, PartialMetadata, RawChannel, Schema};
 use nalgebra::Isometry3;
 use serde_json::json;
@@ -38,6 +39,7 @@ pub fn write_mcap(run: &ValidateRun, path: &Path) -> Result<(), McapError> {
     let joint_names = &run.validator.robot.joints;
     let link_names: Vec<String> = run.validator.model.links.iter().map(|l| l.name.clone()).collect();
     for t in &run.tracks {
+        let skeleton = ctx.channel_builder(format!("/track_{}/human_skeleton", t.id)).build::<SceneUpdate>();
         let joints = json_channel(format!("/track_{}/joint_states", t.id), "mimic.JointStates", JOINT_STATES_SCHEMA)?;
         let contacts = json_channel(format!("/track_{}/contacts", t.id), "mimic.FootContacts", CONTACTS_SCHEMA)?;
         let metrics = json_channel(format!("/track_{}/metrics", t.id), "mimic.FrameMetrics", METRICS_SCHEMA)?;
@@ -54,6 +56,7 @@ pub fn write_mcap(run: &ValidateRun, path: &Path) -> Result<(), McapError> {
                 transforms.push(frame(stamp, &format!("track_{}/human/{name}", t.id), &Isometry3::translation(p.x, p.y, p.z)));
             }
             tf.log_with_meta(&FrameTransforms { transforms }, meta);
+            skeleton.log_with_meta(&skeleton_update(t, f, stamp), meta);
             let js = json!({ "timestamp": { "sec": stamp.sec(), "nsec": stamp.nsec() }, "name": joint_names, "position": t.retarget.motion.q[f] });
             joints.log_with_meta(js.to_string().as_bytes(), meta);
             contacts.log_with_meta(contact_message(t, f).to_string().as_bytes(), meta);
@@ -73,6 +76,31 @@ fn frame(stamp: Timestamp, child: &str, p: &Isometry3<f64>) -> FrameTransform {
         translation: Some(Vector3 { x: p.translation.x, y: p.translation.y, z: p.translation.z }),
         rotation: Some(Quaternion { x: q.i, y: q.j, z: q.k, w: q.w }),
     }
+}
+
+/// The human's bones at frame `f` as one line list in the world frame.
+fn skeleton_update(t: &TrackRun, f: usize, stamp: Timestamp) -> SceneUpdate {
+    let h = &t.human;
+    let points: Vec<Point3> = h
+        .skeleton
+        .parents
+        .iter()
+        .enumerate()
+        .filter_map(|(j, p)| p.map(|p| [h.position(f, p), h.position(f, j)]))
+        .flatten()
+        .map(|v| Point3 { x: v.x, y: v.y, z: v.z })
+        .collect();
+    let line = LinePrimitive {
+        r#type: 2, // LINE_LIST: segments 0–1, 2–3, …
+        pose: None,
+        thickness: 0.02,
+        scale_invariant: false,
+        points,
+        color: Some(Color { r: 1.0, g: 0.78, b: 0.24, a: 1.0 }),
+        colors: Vec::new(),
+        indices: Vec::new(),
+    };
+    SceneUpdate { deletions: Vec::new(), entities: vec![SceneEntity { timestamp: Some(stamp), frame_id: "world".into(), id: format!("human_{}", t.id), lines: vec![line], ..Default::default() }] }
 }
 
 /// Frames named by any failed per-frame check of the track.

@@ -123,6 +123,15 @@ fn the_mcap_log_holds_every_frame_on_every_channel_with_foxglove_schemas() {
                 assert!((q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w - 1.0).abs() < 1e-9);
             }
         }
+        if m.channel.topic == "/track_0/human_skeleton" && counts[&m.channel.topic].0 == 1 {
+            use prost::Message;
+            let scene = foxglove::messages::SceneUpdate::decode(&m.data[..]).unwrap();
+            let lines = &scene.entities[0].lines[0];
+            // a line list: two points per bone of the human skeleton
+            assert_eq!(lines.points.len() % 2, 0);
+            assert!(lines.points.len() >= 2 * 15, "{} points", lines.points.len());
+            assert_eq!(scene.entities[0].frame_id, "world");
+        }
         if m.channel.topic == "/track_0/joint_states" {
             let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
             assert_eq!(v["position"].as_array().unwrap().len(), 29);
@@ -131,6 +140,7 @@ fn the_mcap_log_holds_every_frame_on_every_channel_with_foxglove_schemas() {
     let model = crate::common::g1_model();
     assert!(tf_children > model.links.len(), "{tf_children} transforms: every link and the human joints");
     assert_eq!(counts["/tf"], (31, "foxglove.FrameTransforms".to_string(), "protobuf".to_string()));
+    assert_eq!(counts["/track_0/human_skeleton"], (31, "foxglove.SceneUpdate".to_string(), "protobuf".to_string()));
     for (topic, schema) in [("/track_0/joint_states", "mimic.JointStates"), ("/track_0/contacts", "mimic.FootContacts"), ("/track_0/metrics", "mimic.FrameMetrics")] {
         assert_eq!(counts[topic], (31, schema.to_string(), "jsonschema".to_string()), "{topic}");
     }
