@@ -32,7 +32,7 @@ pub fn run(args: InspectArgs, config: &Config) -> anyhow::Result<Outcome> {
         input.asf = asf.to_string_lossy().into_owned();
     }
     let first = &args.inputs[0];
-    let is_video = first.extension().and_then(|e| e.to_str()).map(|e| VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str())).unwrap_or(false);
+    let is_video = mimic::pipeline::is_video_path(first);
     let report = if is_video {
         video_report(first)?
     } else if is_observations_file(first) {
@@ -149,9 +149,6 @@ fn observations_report(o: &Observations) -> serde_json::Value {
         "tracks": per_track,
     })
 }
-
-/// File endings read as video (through ffmpeg, which reads many more by content).
-const VIDEO_EXTENSIONS: [&str; 7] = ["mp4", "m4v", "mov", "mkv", "webm", "avi", "mpg"];
 
 /// What a video holds: codec, displayed size, rate, frames, duration, rotation.
 fn video_report(path: &std::path::Path) -> anyhow::Result<serde_json::Value> {

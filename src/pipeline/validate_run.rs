@@ -118,32 +118,23 @@ pub fn run(input: &Path, config: &Config, paths: &ProjectPaths, progress: &mut d
         Source::Observed { obs, .. } => (obs.fps, obs.frames.len()),
         Source::Mocap(h) => (h.fps, h.n_frames),
     };
-    let (video, observations) = match source {
-        Source::Observed { obs, video } => (video, Some(obs)),
-        Source::Mocap(_) => (None, None),
+    let (kind, video, observations) = match source {
+        Source::Observed { obs, video, kind } => (kind, video, Some(obs)),
+        Source::Mocap(_) => (InputKind::Mocap, None, None),
     };
-    Ok(ValidateRun { input: input.to_path_buf(), kind: kind_of(input, video.is_some()), fps, frames, video, observations, ground, world_from_camera, tracks, stages_s: stages, engines, validator })
+    Ok(ValidateRun { input: input.to_path_buf(), kind, fps, frames, video, observations, ground, world_from_camera, tracks, stages_s: stages, engines, validator })
 }
 
-fn kind_of(input: &Path, video: bool) -> InputKind {
-    if video {
-        InputKind::Video
-    } else if is_observations_file(input) {
-        InputKind::Observations
-    } else if input.extension().is_some_and(|e| e == "npz") {
-        InputKind::Sam3dSequence
-    } else {
-        InputKind::Mocap
-    }
-}
-
-/// What the input gave: camera-frame observations (placed in the world later), or world motion.
+/// What the input gave: camera-frame observations with track ids (placed in the world later),
+/// or world motion. One value per run, so its variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 enum Source {
-    Observed { obs: Observations, video: Option<VideoInfo> },
+    Observed { obs: Observations, video: Option<VideoInfo>, kind: InputKind },
     Mocap(Box<HumanMotion>),
 }
 
-/// Phase 1: the input read; a video goes through the pose backend and the tracker.
+/// Phase 1: the input read; a video goes through the pose backend, and observations without
+/// track ids (every video, some files) through the tracker.
 fn read_source(input: &Path, config: &Config, paths: &ProjectPaths, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Source, PipelineError> {
     let t = Instant::now();
     if is_video_path(input) {
@@ -151,32 +142,37 @@ fn read_source(input: &Path, config: &Config, paths: &ProjectPaths, progress: &m
         let perceived = crate::perceive::run(input, &config.perceive, paths, &mut |done, total| progress.advance(done, total))?;
         progress.finish("perceive");
         stages.push(("perceive".to_string(), t.elapsed().as_secs_f64()));
-        let mut obs = perceived.observations;
-        if obs.people_count() == 0 {
-            return Err(PipelineError::NoPerson { path: input.to_path_buf(), frames: obs.frames.len(), backend: config.perceive.backend.clone() });
-        }
-        let t = Instant::now();
-        assign_tracks(&mut obs, &config.track);
-        stages.push(("track".to_string(), t.elapsed().as_secs_f64()));
-        return Ok(Source::Observed { obs, video: Some(perceived.info) });
+        return tracked(input, perceived.observations, Some(perceived.info), InputKind::Video, config, stages);
     }
     progress.start("read", 0);
-    let source = if is_observations_file(input) {
-        Source::Observed { obs: Observations::read(input)?, video: None }
+    let read = if is_observations_file(input) {
+        Ok((Observations::read(input)?, InputKind::Observations))
     } else {
         match read_input(&[input.to_path_buf()], &config.input)? {
-            MotionInput::Mocap(h) => Source::Mocap(Box::new(h)),
-            MotionInput::Sam3d(seq) => Source::Observed { obs: from_sam3d_sequence(&seq), video: None },
+            MotionInput::Mocap(h) => Err(Box::new(h)),
+            MotionInput::Sam3d(seq) => Ok((from_sam3d_sequence(&seq), InputKind::Sam3dSequence)),
         }
     };
     progress.finish("read");
     stages.push(("read".to_string(), t.elapsed().as_secs_f64()));
-    if let Source::Observed { obs, .. } = &source
-        && obs.people_count() == 0
-    {
-        return Err(PipelineError::NoPerson { path: input.to_path_buf(), frames: obs.frames.len(), backend: obs.backend.clone() });
+    match read {
+        Ok((obs, kind)) => tracked(input, obs, None, kind, config, stages),
+        Err(human) => Ok(Source::Mocap(human)),
     }
-    Ok(source)
+}
+
+/// Observations with people, given track ids where they have none.
+fn tracked(input: &Path, mut obs: Observations, video: Option<VideoInfo>, kind: InputKind, config: &Config, stages: &mut Vec<(String, f64)>) -> Result<Source, PipelineError> {
+    if obs.people_count() == 0 {
+        let backend = if kind == InputKind::Video { config.perceive.backend.clone() } else { obs.backend.clone() };
+        return Err(PipelineError::NoPerson { path: input.to_path_buf(), frames: obs.frames.len(), backend });
+    }
+    if obs.frames.iter().flat_map(|f| &f.people).all(|p| p.track_id.is_none()) {
+        let t = Instant::now();
+        assign_tracks(&mut obs, &config.track);
+        stages.push(("track".to_string(), t.elapsed().as_secs_f64()));
+    }
+    Ok(Source::Observed { obs, video, kind })
 }
 
 /// One person on its way to the robot: its world motion and, from video, contacts and placement.
@@ -188,18 +184,17 @@ struct Person {
     placement: Option<Placement>,
 }
 
+/// The people in the world, the ground and the video camera (for observations).
+type Placed = (Vec<Person>, Option<GroundPlane>, Option<nalgebra::Isometry3<f64>>);
+
 /// Phase 2: observations → one world motion per track on a shared ground (mocap is already there).
-fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<(Vec<Person>, Option<GroundPlane>, Option<nalgebra::Isometry3<f64>>), PipelineError> {
+fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Placed, PipelineError> {
     let (people, ground, camera) = match source {
         Source::Mocap(h) => (vec![Person { id: 0, first_frame: 0, human: (**h).clone(), contact: None, placement: None }], None, None),
         Source::Observed { obs, .. } => {
             let t = Instant::now();
             progress.start("world", 0);
-            let mut obs = obs.clone();
-            if obs.frames.iter().flat_map(|f| &f.people).all(|p| p.track_id.is_none()) {
-                assign_tracks(&mut obs, &config.track);
-            }
-            let world = crate::ground::run(&obs, &config.ground, &config.smooth, &input.display().to_string())?;
+            let world = crate::ground::run(obs, &config.ground, &config.smooth, &input.display().to_string())?;
             progress.finish("world");
             stages.push(("world".to_string(), t.elapsed().as_secs_f64()));
             let people = world

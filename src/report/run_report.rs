@@ -110,16 +110,7 @@ impl RunReport {
                 files: track_files.get(&t.id).cloned().unwrap_or_default(),
             })
             .collect();
-        let mut timing = Timing::default();
-        for t in &run.tracks {
-            let p = &t.report.timing;
-            timing.load_s = p.load_s;
-            timing.replay_s += p.replay_s;
-            timing.assisted_rollout_s += p.assisted_rollout_s;
-            timing.free_rollout_s += p.free_rollout_s;
-            timing.rapier_s += p.rapier_s;
-            timing.metrics_s += p.metrics_s;
-        }
+        let timing = Timing::summed(run.tracks.iter().map(|t| &t.report.timing));
         Ok(Self {
             schema: REPORT_SCHEMA,
             input,

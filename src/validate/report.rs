@@ -41,15 +41,7 @@ pub struct Report {
 
 impl Report {
     pub fn new(input: InputInfo, tracks: Vec<TrackReport>, engines: EngineInfo) -> Self {
-        let mut timing = Timing::default();
-        for t in &tracks {
-            timing.load_s = t.timing.load_s;
-            timing.replay_s += t.timing.replay_s;
-            timing.assisted_rollout_s += t.timing.assisted_rollout_s;
-            timing.free_rollout_s += t.timing.free_rollout_s;
-            timing.rapier_s += t.timing.rapier_s;
-            timing.metrics_s += t.timing.metrics_s;
-        }
+        let timing = Timing::summed(tracks.iter().map(|t| &t.timing));
         let verdict = if tracks.iter().all(|t| t.verdict.pass) { "pass" } else { "fail" };
         Self { schema: REPORT_SCHEMA, input, tracks, verdict, engines, timing_s: timing }
     }

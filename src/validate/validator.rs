@@ -29,6 +29,22 @@ pub struct Timing {
     pub metrics_s: f64,
 }
 
+impl Timing {
+    /// The parts summed over tracks (the engines' load time is shared: taken once).
+    pub fn summed<'a>(parts: impl IntoIterator<Item = &'a Timing>) -> Timing {
+        let mut sum = Timing::default();
+        for p in parts {
+            sum.load_s = p.load_s;
+            sum.replay_s += p.replay_s;
+            sum.assisted_rollout_s += p.assisted_rollout_s;
+            sum.free_rollout_s += p.free_rollout_s;
+            sum.rapier_s += p.rapier_s;
+            sum.metrics_s += p.metrics_s;
+        }
+        sum
+    }
+}
+
 /// One failed threshold of the verdict.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct FailedCheck {
