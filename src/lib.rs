@@ -19,4 +19,5 @@ pub mod smooth;
 pub mod robot;
 pub mod sim;
 pub mod track;
+pub mod tune;
 pub mod validate;

@@ -7,6 +7,7 @@ mod regress;
 mod retarget;
 mod robot_info;
 mod track;
+mod tune;
 mod validate;
 
 use std::path::PathBuf;
@@ -20,6 +21,7 @@ pub use regress::RegressArgs;
 pub use retarget::RetargetArgs;
 pub use robot_info::RobotArgs;
 pub use track::TrackArgs;
+pub use tune::TuneArgs;
 pub use validate::ValidateArgs;
 
 /// What a finished command reports to `main`, which turns it into the exit code.
@@ -49,6 +51,8 @@ pub enum Command {
     Validate(ValidateArgs),
     /// Run scenario suites against a baseline (nightly physics regression); --merge joins shards.
     Regress(RegressArgs),
+    /// Tune config weights on scenarios with Optuna (TPE, CMA-ES, NSGA-II): trials table, Pareto plot, best.toml.
+    Tune(TuneArgs),
     /// Facts about the robot model: joints, limits, feet, mass.
     Robot(RobotArgs),
     /// What an input file holds: kind, fps, frames, people, joints, height, duration, distance.
@@ -69,6 +73,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     match cli.command {
         Command::Validate(args) => validate::run(args, &config),
         Command::Regress(args) => regress::run(args, &config),
+        Command::Tune(args) => tune::run(args, &config),
         Command::Robot(args) => robot_info::run(args, &config),
         Command::Inspect(args) => inspect::run(args, &config),
         Command::Check(args) => check::run(args, &config),

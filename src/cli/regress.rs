@@ -68,15 +68,7 @@ pub fn run(args: RegressArgs, _config: &Config) -> anyhow::Result<Outcome> {
         }
         return Ok(Outcome::Pass);
     }
-    let data_root = args
-        .data_root
-        .clone()
-        .or_else(|| std::env::var_os("MIMIC_DATA").map(PathBuf::from))
-        .or_else(|| paths.shared_data())
-        .unwrap_or_else(|| paths.root.join("../shared/data"));
-    if !data_root.is_dir() {
-        bail!("the data root {} does not exist; fix: pass --data-root DIR or set MIMIC_DATA to the folder holding videos/ and mocap/", data_root.display());
-    }
+    let data_root = data_root(args.data_root.clone(), &paths)?;
     // every input present and unchanged before anything runs
     let inputs: Vec<PathBuf> = scenarios.iter().map(|s| s.resolve_input(&data_root)).collect::<Result<_, _>>()?;
     let out = args.out.clone().unwrap_or_else(|| {
@@ -92,6 +84,15 @@ pub fn run(args: RegressArgs, _config: &Config) -> anyhow::Result<Outcome> {
     let results = run_all(&scenarios, &inputs, &out, jobs)?;
     let baseline = read_baseline(&baseline_path)?;
     finish(&results, baseline.as_ref(), &out, &baseline_path, args.update_baseline)
+}
+
+/// The root scenario inputs are relative to: `--data-root`, else $MIMIC_DATA, else the shared data.
+pub(super) fn data_root(explicit: Option<PathBuf>, paths: &ProjectPaths) -> anyhow::Result<PathBuf> {
+    let root = explicit.or_else(|| std::env::var_os("MIMIC_DATA").map(PathBuf::from)).or_else(|| paths.shared_data()).unwrap_or_else(|| paths.root.join("../shared/data"));
+    if !root.is_dir() {
+        bail!("the data root {} does not exist; fix: pass --data-root DIR or set MIMIC_DATA to the folder holding videos/ and mocap/", root.display());
+    }
+    Ok(root)
 }
 
 /// Runs each scenario as `mimic validate` in its own process, `jobs` at a time.

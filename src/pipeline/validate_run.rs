@@ -128,14 +128,14 @@ pub fn run(input: &Path, config: &Config, paths: &ProjectPaths, progress: &mut d
 /// What the input gave: camera-frame observations with track ids (placed in the world later),
 /// or world motion. One value per run, so its variants' sizes do not matter.
 #[allow(clippy::large_enum_variant)]
-enum Source {
+pub(crate) enum Source {
     Observed { obs: Observations, video: Option<VideoInfo>, kind: InputKind },
     Mocap(Box<HumanMotion>),
 }
 
 /// Phase 1: the input read; a video goes through the pose backend, and observations without
 /// track ids (every video, some files) through the tracker.
-fn read_source(input: &Path, config: &Config, paths: &ProjectPaths, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Source, PipelineError> {
+pub(crate) fn read_source(input: &Path, config: &Config, paths: &ProjectPaths, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Source, PipelineError> {
     let t = Instant::now();
     if is_video_path(input) {
         progress.start("perceive", 0);
@@ -176,19 +176,19 @@ fn tracked(input: &Path, mut obs: Observations, video: Option<VideoInfo>, kind: 
 }
 
 /// One person on its way to the robot: its world motion and, from video, contacts and placement.
-struct Person {
-    id: usize,
-    first_frame: usize,
-    human: HumanMotion,
-    contact: Option<Vec<[f64; 2]>>,
-    placement: Option<Placement>,
+pub(crate) struct Person {
+    pub id: usize,
+    pub first_frame: usize,
+    pub human: HumanMotion,
+    pub contact: Option<Vec<[f64; 2]>>,
+    pub placement: Option<Placement>,
 }
 
 /// The people in the world, the ground and the video camera (for observations).
-type Placed = (Vec<Person>, Option<GroundPlane>, Option<nalgebra::Isometry3<f64>>);
+pub(crate) type Placed = (Vec<Person>, Option<GroundPlane>, Option<nalgebra::Isometry3<f64>>);
 
 /// Phase 2: observations → one world motion per track on a shared ground (mocap is already there).
-fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Placed, PipelineError> {
+pub(crate) fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Placed, PipelineError> {
     let (people, ground, camera) = match source {
         Source::Mocap(h) => (vec![Person { id: 0, first_frame: 0, human: (**h).clone(), contact: None, placement: None }], None, None),
         Source::Observed { obs, .. } => {
@@ -220,7 +220,7 @@ fn place_people(input: &Path, source: &Source, config: &Config, progress: &mut d
 }
 
 /// Phase 3: every person retargeted to the robot.
-fn retarget_people(input: &Path, people: Vec<Person>, v: &Validator, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Vec<(Person, RetargetOutput)>, PipelineError> {
+pub(crate) fn retarget_people(input: &Path, people: Vec<Person>, v: &Validator, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Vec<(Person, RetargetOutput)>, PipelineError> {
     let t = Instant::now();
     progress.start("retarget", people.len());
     let mut out = Vec::new();
@@ -237,7 +237,7 @@ fn retarget_people(input: &Path, people: Vec<Person>, v: &Validator, config: &Co
 }
 
 /// Phase 4: every robot motion validated.
-fn validate_people(input: &Path, people: Vec<(Person, RetargetOutput)>, v: &Validator, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Vec<TrackRun>, PipelineError> {
+pub(crate) fn validate_people(input: &Path, people: Vec<(Person, RetargetOutput)>, v: &Validator, config: &Config, progress: &mut dyn StageProgress, stages: &mut Vec<(String, f64)>) -> Result<Vec<TrackRun>, PipelineError> {
     let t = Instant::now();
     progress.start("validate", people.len());
     let total = people.len();

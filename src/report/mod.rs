@@ -13,4 +13,4 @@ pub use mcap_log::{McapError, TF_TOPIC, failed_frames, write_mcap};
 pub use output_folder::{OutputOptions, ReportError, Written, write_outputs};
 pub use preview_video::{MAX_FPS, PreviewError, PreviewInfo, write_preview};
 pub use run_report::{CheckRow, RunInput, RunReport, RunTrack, StageTime, sha256_of};
-pub use svg_plot::{Curve, contact_strip, line_chart};
+pub use svg_plot::{Curve, contact_strip, line_chart, scatter_chart};

@@ -127,6 +127,49 @@ fn draw_strip(root: &DrawingArea<SVGBackend, plotters::coord::Shift>, title: &st
     Ok(())
 }
 
+/// A scatter of `points` (grey) with `highlight` drawn over them (blue, joined by a step line
+/// when `join` is set: a Pareto front or a best-so-far curve), e.g. every trial of a study.
+pub fn scatter_chart(title: &str, x_label: &str, y_label: &str, points: &[(f64, f64)], highlight: &[(f64, f64)], highlight_label: &str, join: bool) -> String {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH_PX, 420)).into_drawing_area();
+        let _ = draw_scatter(&root, title, (x_label, y_label), points, highlight, highlight_label, join);
+        let _ = root.present();
+    }
+    svg
+}
+
+fn draw_scatter(root: &DrawingArea<SVGBackend, plotters::coord::Shift>, title: &str, labels: (&str, &str), points: &[(f64, f64)], highlight: &[(f64, f64)], highlight_label: &str, join: bool) -> Result<(), Box<dyn std::error::Error>> {
+    root.fill(&WHITE)?;
+    let all: Vec<(f64, f64)> = points.iter().chain(highlight).copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+    let range = |f: &dyn Fn(&(f64, f64)) -> f64| {
+        let (lo, hi) = all.iter().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        if lo.is_finite() {
+            let pad = ((hi - lo) * 0.08).max(1e-6 * hi.abs().max(1.0));
+            (lo - pad)..(hi + pad)
+        } else {
+            0.0..1.0
+        }
+    };
+    let mut chart = ChartBuilder::on(root).caption(title, ("sans-serif", 16)).margin(8).x_label_area_size(36).y_label_area_size(64).build_cartesian_2d(range(&|p| p.0), range(&|p| p.1))?;
+    chart.configure_mesh().x_desc(labels.0).y_desc(labels.1).max_light_lines(1).light_line_style(RGBColor(240, 240, 240)).draw()?;
+    let grey = RGBColor(150, 150, 150);
+    chart
+        .draw_series(points.iter().filter(|(x, y)| x.is_finite() && y.is_finite()).map(|&p| Circle::new(p, 3, grey.filled())))?
+        .label("trials")
+        .legend(move |(x, y)| Circle::new((x + 8, y), 3, grey.filled()));
+    let blue = PALETTE[0];
+    if join && highlight.len() > 1 {
+        chart.draw_series(LineSeries::new(highlight.iter().copied(), blue.stroke_width(1)))?;
+    }
+    chart
+        .draw_series(highlight.iter().map(|&p| Circle::new(p, 5, blue.filled())))?
+        .label(highlight_label)
+        .legend(move |(x, y)| Circle::new((x + 8, y), 5, blue.filled()));
+    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK.mix(0.3)).position(SeriesLabelPosition::UpperRight).draw()?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

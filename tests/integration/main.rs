@@ -18,3 +18,4 @@ mod track_video;
 mod world_video;
 mod validate_cli;
 mod regress_cli;
+mod tune_cli;
