@@ -6,6 +6,7 @@ optionally log-scaled. Objectives are minimised."""
 import json
 import logging
 import math
+import time
 
 import optuna
 from optuna.distributions import FloatDistribution, IntDistribution
@@ -33,23 +34,44 @@ def _sampler(name, seed, n_objectives):
     raise ValueError(f"unknown sampler {name!r}; valid: {', '.join(SAMPLERS)}")
 
 
+def _retrying(make, what):
+    """Workers starting together on a new database race to create its tables and the study;
+    the loser of a race sees an integrity or operational error and finds the winner's on retry."""
+    import sqlalchemy.exc
+
+    for attempt in range(8):
+        try:
+            return make()
+        except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.OperationalError):
+            if attempt == 7:
+                raise
+            time.sleep(0.25 * (attempt + 1))
+    raise RuntimeError(what)
+
+
 def _storage(url):
     if url.startswith("sqlite"):
         # several local writers (e.g. two `mimic tune` runs on one file) wait for the lock
-        return optuna.storages.RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 60}})
-    return optuna.storages.RDBStorage(url, engine_kwargs={"pool_pre_ping": True})
+        kwargs = {"connect_args": {"timeout": 60}}
+    else:
+        kwargs = {"pool_pre_ping": True}
+    return _retrying(lambda: optuna.storages.RDBStorage(url, engine_kwargs=kwargs), "storage")
 
 
 class TuneStudy:
     def __init__(self, storage, name, n_objectives, sampler, seed, params):
         optuna.logging.set_verbosity(logging.WARNING)
         directions = ["minimize"] * n_objectives
-        self.study = optuna.create_study(
-            storage=_storage(storage),
-            study_name=name,
-            directions=directions,
-            sampler=_sampler(sampler, seed, n_objectives),
-            load_if_exists=True,
+        rdb = _storage(storage)
+        self.study = _retrying(
+            lambda: optuna.create_study(
+                storage=rdb,
+                study_name=name,
+                directions=directions,
+                sampler=_sampler(sampler, seed, n_objectives),
+                load_if_exists=True,
+            ),
+            "study",
         )
         if len(self.study.directions) != n_objectives:
             raise ValueError(

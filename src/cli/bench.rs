@@ -42,6 +42,10 @@ pub enum BenchWhat {
         /// Also write the figures as JSON here.
         #[arg(long, value_name = "FILE")]
         json: Option<PathBuf>,
+        /// Also write each clip's degraded observations here (`<clip>.observations.npz`, what
+        /// `mimic validate` and `mimic retarget` take), to follow one through the pipeline.
+        #[arg(long, value_name = "DIR")]
+        observations: Option<PathBuf>,
     },
 }
 
@@ -53,7 +57,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn run(args: BenchArgs, config: &Config) -> anyhow::Result<Outcome> {
     match args.what {
         BenchWhat::Perceive { videos, repeat } => perceive(&videos, repeat, config),
-        BenchWhat::Recon { clips, seed, json } => recon(clips, seed, json, config),
+        BenchWhat::Recon { clips, seed, json, observations } => recon(clips, seed, json, observations, config),
     }
 }
 
@@ -73,7 +77,7 @@ fn shared_mocap(paths: &ProjectPaths) -> anyhow::Result<Vec<PathBuf>> {
     Ok(clips)
 }
 
-fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, config: &Config) -> anyhow::Result<Outcome> {
+fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, observations: Option<PathBuf>, config: &Config) -> anyhow::Result<Outcome> {
     let paths = ProjectPaths::discover()?;
     let clips = if clips.is_empty() { shared_mocap(&paths)? } else { clips };
     println!("{:<28} {:>6} {:<10} {:>9} {:>9} {:>7} {:>13} {:>11} {:>8}", "clip", "frames", "stage", "W-MPJPE", "WA-MPJPE", "RTE %", "jitter/truth", "slide mm/f", "pen mm");
@@ -85,6 +89,11 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, config: &Config)
         };
         let name = clip.file_stem().map(|s| s.to_string_lossy().replace("dataset-1_", "").replace("_normal_001", "")).unwrap_or_default();
         let row = mimic::recon::run(&name, &truth, &config.ground, &config.smooth, &config.recon, seed)?;
+        if let Some(dir) = &observations {
+            std::fs::create_dir_all(dir)?;
+            let camera = mimic::recon::VirtualCamera::beside(&truth, &config.recon);
+            mimic::recon::observe(&truth, &camera, &config.recon, seed).write(&dir.join(format!("{name}.observations.npz")))?;
+        }
         for (stage, m) in &row.stages {
             println!(
                 "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>11.2} {:>8.2}",
@@ -94,7 +103,7 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, config: &Config)
         rows.push(row);
     }
     println!("mean over {} clips:", rows.len());
-    for (k, (stage, _, _, _)) in mimic::recon::STAGES.iter().enumerate() {
+    for (k, (stage, _, _, _, _)) in mimic::recon::STAGES.iter().enumerate() {
         let mean = |f: &dyn Fn(&mimic::recon::ReconMetrics) -> f64| rows.iter().map(|r| f(&r.stages[k].1)).sum::<f64>() / rows.len().max(1) as f64;
         println!(
             "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>11.2} {:>8.2}",
@@ -103,12 +112,13 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, config: &Config)
     }
     let frames: usize = rows.iter().map(|r| r.frames).sum();
     let secs: f64 = rows.iter().map(|r| r.world_s).sum();
-    println!("world stage (segments, ground, locking, smoothing, root optimisation): {:.0} frames/s over {frames} frames (seed {seed})", frames as f64 / secs.max(1e-9));
+    println!("world stage (segments, ground, locking, smoothing, root optimisation, foot lock): {:.0} frames/s over {frames} frames (seed {seed})", frames as f64 / secs.max(1e-9));
     // each ablation row's own wall time, one thread: the baseline is the raw stage in the same run
     let per_stage: Vec<f64> = (0..mimic::recon::STAGES.len()).map(|k| rows.iter().map(|r| r.stage_s[k]).sum::<f64>()).collect();
     let fps: Vec<String> = mimic::recon::STAGES.iter().zip(&per_stage).map(|(s, t)| format!("{} {:.0}", s.0, frames as f64 / t.max(1e-9))).collect();
-    let added = (per_stage[3] - per_stage[1]).max(1e-9);
-    println!("frames/s per row: {}; smoothing + root optimisation alone {:.0} frames/s (the full stage takes {:.2}× the raw one)", fps.join(", "), frames as f64 / added, per_stage[3] / per_stage[0].max(1e-9));
+    let last = per_stage.len() - 1;
+    let added = (per_stage[last] - per_stage[1]).max(1e-9);
+    println!("frames/s per row: {}; smoothing + root optimisation + foot lock alone {:.0} frames/s (the full stage takes {:.2}× the raw one)", fps.join(", "), frames as f64 / added, per_stage[last] / per_stage[0].max(1e-9));
     if let Some(path) = json {
         std::fs::write(&path, serde_json::to_string_pretty(&serde_json::json!({ "schema": "mimic.recon.v1", "seed": seed, "clips": rows }))? + "\n")?;
     }

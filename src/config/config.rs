@@ -137,6 +137,15 @@ pub struct GroundSection {
     pub lock_bones: bool,
     pub smooth: bool,
     pub optimise_root: bool,
+    /// Contact foot locking after the root optimisation (default true): while a foot's own
+    /// contact likelihood w (the soft contact before its softmax, σ_h and σ_v as above) is above
+    /// `foot_lock_from` (default 0.3) its centre holds one point, fully from `foot_lock_full`
+    /// (default 0.7), the leg re-solved by two-bone IK. The root optimisation moves only the
+    /// root, so per-joint noise and smoothing's blur of the foot's stops otherwise stay as
+    /// sliding; w, not p, so both feet of a double stance lock (docs/world_motion.md).
+    pub foot_lock: bool,
+    pub foot_lock_from: f64,
+    pub foot_lock_full: f64,
 }
 
 /// The sliding-window smoother (src/smooth/, docs/world_motion.md): weights of its energy,
@@ -218,6 +227,9 @@ impl Default for GroundSection {
             lock_bones: true,
             smooth: true,
             optimise_root: true,
+            foot_lock: true,
+            foot_lock_from: 0.3,
+            foot_lock_full: 0.7,
         }
     }
 }

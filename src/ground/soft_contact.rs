@@ -12,15 +12,15 @@ pub fn contact_probabilities(heights_m: &[f64], sigma_m: f64, k: f64) -> Vec<f64
 /// exp(−v²/2σ_v²). In walking the swing toe passes 2–5 cm over the ground, within σ_h, at
 /// 3–4 m/s; a stance foot estimated from video moves ~0.3 m/s (FACTS §7). σ_v ≤ 0 = height only.
 pub fn contact_probabilities_moving(heights_m: &[f64], speeds_m_per_s: &[f64], sigma_m: f64, sigma_v: f64, k: f64) -> Vec<f64> {
-    let w: Vec<f64> = heights_m
-        .iter()
-        .zip(speeds_m_per_s)
-        .map(|(d, v)| {
-            let still = if sigma_v > 0.0 { (-v * v / (2.0 * sigma_v * sigma_v)).exp() } else { 1.0 };
-            (-d * d / (2.0 * sigma_m * sigma_m)).exp() * still
-        })
-        .collect();
+    let w: Vec<f64> = heights_m.iter().zip(speeds_m_per_s).map(|(d, v)| contact_likelihood(*d, *v, sigma_m, sigma_v)).collect();
     softmax_weighted(&w, k)
+}
+
+/// One foot's w = exp(−d²/2σ_h²)·exp(−v²/2σ_v²) before the softmax: ≈ 1 for every foot that is
+/// down and still (both feet in double stance, where p splits or goes to the lower foot).
+pub fn contact_likelihood(height_m: f64, speed_m_per_s: f64, sigma_m: f64, sigma_v: f64) -> f64 {
+    let still = if sigma_v > 0.0 { (-speed_m_per_s * speed_m_per_s / (2.0 * sigma_v * sigma_v)).exp() } else { 1.0 };
+    (-height_m * height_m / (2.0 * sigma_m * sigma_m)).exp() * still
 }
 
 /// p_i = w_i·softmax(k·w)_i.

@@ -78,6 +78,10 @@ pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, sour
                 *p += d;
             }
         }
+        if cfg.foot_lock {
+            let settings = super::FootLockSettings { sigma_h_m: cfg.contact_sigma_m, sigma_v_m_per_s: cfg.contact_speed_sigma_m_per_s, from: cfg.foot_lock_from, full: cfg.foot_lock_full };
+            super::lock_feet(&mut motion, &settings);
+        }
         people.push(WorldPerson {
             track_id: seg.track_id,
             first_frame: seg.first_frame,

@@ -1,6 +1,7 @@
 //! The reconstruction benchmark on real mocap: a clip is seen by a virtual camera, degraded
 //! (degradation.rs), put back in the world by the ground stage, and measured against itself
-//! (world_metrics.rs) as an ablation: raw, + bone locking, + root optimisation.
+//! (world_metrics.rs) as an ablation: raw, + bone locking, + smoothing, + root optimisation,
+//! + foot locking.
 
 use serde::Serialize;
 
@@ -22,8 +23,9 @@ pub struct ReconRow {
     pub stage_s: Vec<f64>,
 }
 
-/// The ablation's stages: (name, lock bones, smooth, optimise the root).
-pub const STAGES: [(&str, bool, bool, bool); 4] = [("raw", false, false, false), ("+locking", true, false, false), ("+smoothing", true, true, false), ("+root opt", true, true, true)];
+/// The ablation's stages: (name, lock bones, smooth, optimise the root, lock the feet).
+pub const STAGES: [(&str, bool, bool, bool, bool); 5] =
+    [("raw", false, false, false, false), ("+locking", true, false, false, false), ("+smoothing", true, true, false, false), ("+root opt", true, true, true, false), ("+foot lock", true, true, true, true)];
 
 /// Runs the benchmark on one ground-truth motion (world, Z up).
 pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, smooth: &SmoothSection, cfg: &ReconSection, seed: u64) -> Result<ReconRow, GroundError> {
@@ -32,13 +34,13 @@ pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, smooth: &Smo
     let mut stages = Vec::new();
     let mut world_s = 0.0;
     let mut stage_s = Vec::new();
-    for (name, lock, smoothing, opt) in STAGES {
-        let g = GroundSection { lock_bones: lock, smooth: smoothing, optimise_root: opt, ..ground.clone() };
+    for (name, lock, smoothing, opt, feet) in STAGES {
+        let g = GroundSection { lock_bones: lock, smooth: smoothing, optimise_root: opt, foot_lock: feet && ground.foot_lock, ..ground.clone() };
         let t0 = std::time::Instant::now();
         let world = crate::ground::run(&obs, &g, smooth, clip)?;
         let secs = t0.elapsed().as_secs_f64();
         stage_s.push(secs);
-        if lock && smoothing && opt {
+        if lock && smoothing && opt && feet {
             world_s = secs;
         }
         let person = world.people.first().ok_or_else(|| GroundError::NoUsableTrack { source_name: clip.into(), min_frames: g.min_track_frames, longest: 0 })?;
