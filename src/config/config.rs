@@ -402,7 +402,8 @@ pub struct RetargetSection {
     /// change the figures of the shared clips little and cost speed).
     pub iterations: usize,
     /// Lowest sole height of a foot the human holds off the floor (m; default 0.01: twice the
-    /// validator's 5 mm contact tolerance, so a swing foot never grazes the floor).
+    /// validator's 5 mm contact tolerance, so a swing foot never grazes the floor): the swing
+    /// target, and a hard IK constraint while the foot swings clear of its plants and blends.
     pub swing_clearance_m: f64,
     /// Gap the IK keeps (a hard constraint) between the convex hulls of every checked link pair,
     /// and between floor links and the floor (m; default 0.002: the hulls are the ones MuJoCo

@@ -20,6 +20,9 @@ pub type FootPose = (Vector3<f64>, UnitQuaternion<f64>);
 pub struct FootPlan {
     pub target: Vec<FootPose>,
     pub weight_share: Vec<f64>,
+    /// Frames where the foot swings clear of any plant and its blend (the IK then keeps its
+    /// sole `swing_clearance_m` above the floor as a hard constraint).
+    pub swing: Vec<bool>,
     /// Contacts (by first frame) whose plant pivots, and the turn it follows (rad).
     pub pivots: Vec<(usize, f64)>,
 }
@@ -195,7 +198,8 @@ impl FootPlan {
                 ratio.powf(1.0 - t * t * (3.0 - 2.0 * t))
             })
             .collect();
-        Self { target, weight_share, pivots }
+        let swing = (0..n).map(|f| !foot.in_contact[f] && blend[f].is_none()).collect();
+        Self { target, weight_share, swing, pivots }
     }
 }
 

@@ -65,6 +65,7 @@ pub fn smooth(motion: &RobotMotion, plan: &TaskPlan, model: &RobotModel, dims: &
         }
         // (the pairs whose bounding spheres are within clearance + band here: the others cannot
         // overlap at these poses)
+        collision.set_swing_feet(plan.frames[f].swing_feet);
         collision.prepare(&poses, 0.0);
         let overlaps = collision.summary(&poses, 0.001).deepest.is_some();
         collision.release();

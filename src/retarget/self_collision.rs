@@ -72,6 +72,11 @@ pub struct SelfCollisionModel {
     capsules: Vec<LinkCapsule>,
     pairs: Vec<LinkPair>,
     floor: Vec<usize>,
+    /// The foot links (geometry index) by side (0 left, 1 right): floor links only while that
+    /// foot swings (`set_swing_feet`), at `swing_clearance_m` (a planted sole sits at 0).
+    feet: Vec<(usize, usize)>,
+    swing_clearance_m: f64,
+    swing: Cell<[bool; 2]>,
     /// Clearance kept between hulls and above the floor (m).
     margin_m: f64,
     /// Pairs closer than clearance + band are linearised into constraints (m): the step then
@@ -180,7 +185,9 @@ impl SelfCollisionModel {
     /// mirrored: the G1 is left–right symmetric and mirrored geometry keeps the retarget exactly
     /// mirror-symmetric; centre links get a mirror-symmetric bound), the checked pairs with their
     /// clearances, and the floor links.
-    pub fn build(model: &RobotModel, meshes: &CollisionMeshes, foot_links: &[String], slices: usize, margin_m: f64, band_m: f64, tolerated_overlap_m: f64, self_collision: bool) -> Result<Self, RetargetError> {
+    /// `foot_links` are [left, right]; a swing foot keeps `swing_clearance_m` above the floor.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(model: &RobotModel, meshes: &CollisionMeshes, foot_links: &[String], slices: usize, margin_m: f64, band_m: f64, tolerated_overlap_m: f64, self_collision: bool, swing_clearance_m: f64) -> Result<Self, RetargetError> {
         let with_geometry: Vec<String> = meshes.links_with_collision().into_iter().filter(|n| model.link_id(n).is_ok()).collect();
         let twin = |n: &str| -> Option<String> {
             let t = if let Some(r) = n.strip_prefix("left_") { format!("right_{r}") } else { format!("left_{}", n.strip_prefix("right_")?) };
@@ -252,7 +259,21 @@ impl SelfCollisionModel {
             }
         };
         let floor: Vec<usize> = (0..links.len()).filter(|&k| !in_foot(links[k].link)).collect();
-        let mut me = Self { links, capsules, pairs: Vec::new(), floor, margin_m, band_m, prepared: Default::default(), linearisation: Default::default(), reference: Default::default() };
+        let feet: Vec<(usize, usize)> = foot_ids.iter().enumerate().filter_map(|(side, id)| links.iter().position(|g| g.link == *id).map(|k| (k, side))).collect();
+        let mut me = Self {
+            links,
+            capsules,
+            pairs: Vec::new(),
+            floor,
+            feet,
+            swing_clearance_m,
+            swing: Cell::new([false; 2]),
+            margin_m,
+            band_m,
+            prepared: Default::default(),
+            linearisation: Default::default(),
+            reference: Default::default(),
+        };
         // clearances from the zero pose
         let zero = model.forward_kinematics(&Isometry3::translation(0.0, 0.0, 1.0), &vec![0.0; model.dof()])?;
         for i in 0..if self_collision { me.links.len() } else { 0 } {
@@ -346,6 +367,12 @@ impl SelfCollisionModel {
     /// Back to checking every pair.
     pub fn release(&self) {
         *self.prepared.borrow_mut() = None;
+    }
+
+    /// Which feet swing in the frame the next queries are about ([left, right]): those keep
+    /// `swing_clearance_m` above the floor as a hard constraint.
+    pub fn set_swing_feet(&self, swing: [bool; 2]) {
+        self.swing.set(swing);
     }
 
     /// Number of checked link pairs.
@@ -473,28 +500,30 @@ impl SelfCollisionModel {
             Some(p) => p.pairs.iter().for_each(|&k| visit(k)),
             None => (0..self.pairs.len()).for_each(visit),
         }
-        for &l in &self.floor {
+        let swing = self.swing.get();
+        let swinging = self.feet.iter().filter(|(_, side)| swing[*side]).map(|(k, _)| (*k, self.swing_clearance_m));
+        for (l, clearance) in self.floor.iter().map(|&l| (l, self.margin_m)).chain(swinging) {
             if !floor_wanted(l) {
                 continue;
             }
             let g = &self.links[l];
             // the bounding sphere contains the capsules, and they the hulls: skip the hull scan
             // when the sphere, or else every capsule, is high enough
-            if w.centres[l].z - g.radius_m >= self.margin_m + extra {
+            if w.centres[l].z - g.radius_m >= clearance + extra {
                 continue;
             }
             let low_capsule = g.capsules.clone().map(|c| {
                 let (a0, a1) = w.ends(&self.capsules, c);
                 a0.z.min(a1.z) - self.capsules[c].radius_m
             });
-            if low_capsule.fold(f64::INFINITY, f64::min) >= self.margin_m + extra {
+            if low_capsule.fold(f64::INFINITY, f64::min) >= clearance + extra {
                 continue;
             }
             for part in &g.parts {
                 let (low, height) = part.lowest(&poses[g.link]);
-                if height < self.margin_m + extra {
+                if height < clearance + extra {
                     let on_floor = Vector3::new(low.x, low.y, 0.0);
-                    f(Near { pair: None, a: l, b: l, contact: PartContact { point_a: low, point_b: on_floor, normal_ab: -Vector3::z(), gap_m: height }, clearance_m: self.margin_m });
+                    f(Near { pair: None, a: l, b: l, contact: PartContact { point_a: low, point_b: on_floor, normal_ab: -Vector3::z(), gap_m: height }, clearance_m: clearance });
                 }
             }
         }

@@ -22,6 +22,8 @@ pub struct FrameTasks {
     pub stage1: Vec<IkTask>,
     pub stage2: Vec<IkTask>,
     pub root_target: Isometry3<f64>,
+    /// [left, right]: the foot swings clear of its plants this frame.
+    pub swing_feet: [bool; 2],
 }
 
 /// Every frame's tasks, and what the figures compare against.
@@ -139,7 +141,8 @@ impl TaskPlan {
                 let wrist = elbow + dims.forearm_m * (wr - el).try_normalize(1e-9).unwrap_or(-Vector3::z());
                 Ok((elbow, wrist))
             };
-            let mut tasks = FrameTasks { stage1: Vec::new(), stage2: Vec::new(), root_target: Isometry3::from_parts(Translation3::from(root_pos), root_rot) };
+            let swing_feet = [feet[0].swing[f], feet[1].swing[f]];
+            let mut tasks = FrameTasks { stage1: Vec::new(), stage2: Vec::new(), root_target: Isometry3::from_parts(Translation3::from(root_pos), root_rot), swing_feet };
             let mut k = 0;
             for &(hj, l, kind, stage) in &resolved {
                 let task = match kind {

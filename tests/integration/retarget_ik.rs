@@ -161,7 +161,7 @@ fn queries_after_a_linearisation_find_what_fresh_queries_find() {
     let meshes = mimic::robot::CollisionMeshes::load(&robot).unwrap();
     let cfg = mimic::config::Config::default().retarget;
     let feet: Vec<String> = robot.feet.iter().map(|f| f.body.clone()).collect();
-    let build = || SelfCollisionModel::build(&model, &meshes, &feet, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, true).unwrap();
+    let build = || SelfCollisionModel::build(&model, &meshes, &feet, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, true, cfg.swing_clearance_m).unwrap();
     let (with_reference, fresh) = (build(), build());
     let mut rng = crate::common::rng(5);
     let mut compared = 0;
@@ -186,4 +186,38 @@ fn queries_after_a_linearisation_find_what_fresh_queries_find() {
         }
     }
     assert_eq!(compared, 18);
+}
+
+#[test]
+fn a_swinging_foot_must_clear_the_floor_and_a_planted_one_may_touch_it() {
+    use mimic::retarget::SelfCollisionModel;
+    let robot = crate::common::g1_config();
+    let model = crate::common::g1_model();
+    let meshes = mimic::robot::CollisionMeshes::load(&robot).unwrap();
+    let cfg = mimic::config::Config::default().retarget;
+    let mut feet_by_side: Vec<_> = robot.feet.iter().collect();
+    feet_by_side.sort_by_key(|f| !f.side.starts_with('l'));
+    let feet: Vec<String> = feet_by_side.iter().map(|f| f.body.clone()).collect();
+    let c = SelfCollisionModel::build(&model, &meshes, &feet, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, true, cfg.swing_clearance_m).unwrap();
+    let q = robot.standing_q().unwrap();
+    let poses_at = |h: f64| model.forward_kinematics(&Isometry3::translation(0.0, 0.0, h), &q).unwrap();
+    // lower the standing robot until a swinging left foot is just inside its clearance
+    let swinging = |h: f64| {
+        c.set_swing_feet([true, false]);
+        c.worst_violation(&poses_at(h), 0.0)
+    };
+    let mut h = 1.0;
+    while swinging(h) <= 0.0 {
+        h -= 0.001;
+        assert!(h > 0.3, "the swing clearance never binds");
+    }
+    // 5 mm lower the foot is ~5 mm above the floor: the violation grows 1:1 with the drop
+    let (v1, v2) = (swinging(h), swinging(h - 0.005));
+    assert!((v2 - v1 - 0.005).abs() < 1e-6, "violation {v1} → {v2} over a 5 mm drop");
+    assert!(v2 < cfg.swing_clearance_m, "the foot is still above the floor");
+    // the same foot planted (not swinging) may sit there; the right foot swinging binds alike
+    c.set_swing_feet([false, false]);
+    assert!(c.worst_violation(&poses_at(h - 0.005), 0.0) <= 0.0);
+    c.set_swing_feet([false, true]);
+    assert!((c.worst_violation(&poses_at(h - 0.005), 0.0) - v2).abs() < 1e-3, "the G1's feet are mirror images");
 }
