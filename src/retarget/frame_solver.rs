@@ -62,6 +62,9 @@ pub struct FrameSolver<'a> {
     /// Whether the last constrained stage-1 answer had a constraint within tolerance of binding.
     stage1_bound: bool,
     poses: Vec<Isometry3<f64>>,
+    /// Whether a swinging foot's clearance is a hard row (off for the first frame's settle
+    /// passes, which start from the standing pose with both feet on the floor).
+    swing_constraint: bool,
 }
 
 impl<'a> FrameSolver<'a> {
@@ -90,6 +93,7 @@ impl<'a> FrameSolver<'a> {
             last_root_target: Isometry3::identity(),
             stage2_offset: None,
             stage1_bound: false,
+            swing_constraint: true,
             poses: vec![Isometry3::identity(); model.links.len()],
         }
     }
@@ -101,7 +105,7 @@ impl<'a> FrameSolver<'a> {
     /// Solves one frame. `speed_rad_s` bounds each joint's speed from the last frame (none on
     /// the first frame); `dt_s` is the frame time.
     pub fn solve(&mut self, tasks: &FrameTasks, speed_rad_s: Option<&[f64]>, dt_s: f64) -> Result<FrameOutcome, RetargetError> {
-        self.collision.set_swing_feet(tasks.swing_feet);
+        self.collision.set_swing_feet(if self.swing_constraint { tasks.swing_feet } else { [false; 2] });
         let (model, cfg) = (self.model, self.cfg);
         let first = self.last.is_none();
         let posture_base = self.last.take().unwrap_or_else(|| IkState { world_from_root: tasks.root_target, q: self.q_stand.clone() });
@@ -192,6 +196,11 @@ impl<'a> FrameSolver<'a> {
         self.stage1_last = Some((stage1_answer, self.stage1_last.take().map(|(last, _)| last.q)));
         self.last = Some(st);
         Ok(FrameOutcome { state: out, iterations: stage1_iterations + iterations, stage1_constrained, stage2_restarted, repaired, restarted, summary, drift_by_task, floor_lift_m: (-lowest).max(0.0) })
+    }
+
+    /// Turns the swinging feet's hard clearance on or off for the next solves.
+    pub fn set_swing_constraint(&mut self, on: bool) {
+        self.swing_constraint = on;
     }
 
     /// Stage 1's start: one frame ahead of its own last answers at constant velocity (they

@@ -184,9 +184,13 @@ fn solve_frames(solver: &mut FrameSolver, plan: &TaskPlan, speeds: &[Option<Vec<
     // holding it: its posture term then pulls toward itself, not the standing pose, and the
     // next frames carry no start-up transient
     let t_first = Instant::now();
+    // (without the swing feet's hard clearance: the standing start has both feet on the floor,
+    // and frame 0 is solved with it below, from the settled answer)
+    solver.set_swing_constraint(false);
     for _ in 0..cfg.first_frame_settle_passes {
         solver.solve(&plan.frames[0], None, 1.0 / fps)?;
     }
+    solver.set_swing_constraint(true);
     for (f, tasks) in plan.frames.iter().enumerate() {
         let o = solver.solve(tasks, speeds[f].as_deref(), 1.0 / fps)?;
         for (a, b) in &o.summary.active {
