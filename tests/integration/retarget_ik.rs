@@ -153,16 +153,24 @@ fn a_held_point_row_is_the_derivative_of_its_distance() {
     }
 }
 
-#[test]
-fn queries_after_a_linearisation_find_what_fresh_queries_find() {
-    use mimic::retarget::{SelfCollisionModel, StepConstraints};
+/// The G1's collision model as retargeting builds it (feet [left, right]), with its robot.
+fn g1_collision_model() -> (mimic::robot::RobotConfig, mimic::robot::RobotModel, mimic::retarget::SelfCollisionModel) {
     let robot = crate::common::g1_config();
     let model = crate::common::g1_model();
     let meshes = mimic::robot::CollisionMeshes::load(&robot).unwrap();
     let cfg = mimic::config::Config::default().retarget;
-    let feet: Vec<String> = robot.feet.iter().map(|f| f.body.clone()).collect();
-    let build = || SelfCollisionModel::build(&model, &meshes, &feet, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, true, cfg.swing_clearance_m).unwrap();
-    let (with_reference, fresh) = (build(), build());
+    let mut feet_by_side: Vec<_> = robot.feet.iter().collect();
+    feet_by_side.sort_by_key(|f| !f.side.starts_with('l'));
+    let feet: Vec<String> = feet_by_side.iter().map(|f| f.body.clone()).collect();
+    let c = mimic::retarget::SelfCollisionModel::build(&model, &meshes, &feet, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, true, cfg.swing_clearance_m).unwrap();
+    (robot, model, c)
+}
+
+#[test]
+fn queries_after_a_linearisation_find_what_fresh_queries_find() {
+    use mimic::retarget::StepConstraints;
+    let (_, model, with_reference) = g1_collision_model();
+    let (_, _, fresh) = g1_collision_model();
     let mut rng = crate::common::rng(5);
     let mut compared = 0;
     for _ in 0..6 {
@@ -190,15 +198,8 @@ fn queries_after_a_linearisation_find_what_fresh_queries_find() {
 
 #[test]
 fn a_swinging_foot_must_clear_the_floor_and_a_planted_one_may_touch_it() {
-    use mimic::retarget::SelfCollisionModel;
-    let robot = crate::common::g1_config();
-    let model = crate::common::g1_model();
-    let meshes = mimic::robot::CollisionMeshes::load(&robot).unwrap();
+    let (robot, model, c) = g1_collision_model();
     let cfg = mimic::config::Config::default().retarget;
-    let mut feet_by_side: Vec<_> = robot.feet.iter().collect();
-    feet_by_side.sort_by_key(|f| !f.side.starts_with('l'));
-    let feet: Vec<String> = feet_by_side.iter().map(|f| f.body.clone()).collect();
-    let c = SelfCollisionModel::build(&model, &meshes, &feet, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, true, cfg.swing_clearance_m).unwrap();
     let q = robot.standing_q().unwrap();
     let poses_at = |h: f64| model.forward_kinematics(&Isometry3::translation(0.0, 0.0, h), &q).unwrap();
     // lower the standing robot until a swinging left foot is just inside its clearance
