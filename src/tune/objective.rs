@@ -22,23 +22,22 @@ pub enum TermSource {
 pub struct TermSpec {
     pub name: &'static str,
     pub source: TermSource,
-    /// What 1.0 of the term is, and why (docs/tuning.md).
+    /// What 1.0 of the term is (docs/tuning.md gives each term's figure and why its scale).
     pub scale: fn(&ValidateSection) -> f64,
-    pub what: &'static str,
 }
 
 /// Every term an objective may name.
 pub const TERMS: [TermSpec; 10] = [
-    TermSpec { name: "recon.foot_sliding_mm", source: TermSource::Recon, scale: |_| 2.0, what: "foot sliding on the truth's contact frames, mm/frame (scale 2: the world-motion target)" },
-    TermSpec { name: "recon.rte_percent", source: TermSource::Recon, scale: |_| 2.0, what: "root trajectory error, % of the path (scale 2: the target)" },
-    TermSpec { name: "recon.jitter_ratio", source: TermSource::Recon, scale: |_| 2.0, what: "jitter over the truth's own jitter (scale 2: the target)" },
-    TermSpec { name: "recon.penetration_mm", source: TermSource::Recon, scale: |_| 5.0, what: "mean sole depth under the ground, mm (scale 5: the target)" },
-    TermSpec { name: "recon.w_mpjpe_mm", source: TermSource::Recon, scale: |_| 100.0, what: "W-MPJPE100, mm (scale 100 mm)" },
-    TermSpec { name: "robot.foot_sliding_p95_mm", source: TermSource::Robot, scale: |v| v.max_sliding_p95_mm, what: "the robot's stance sliding p95, mm/frame (scale: validate.max_sliding_p95_mm)" },
-    TermSpec { name: "robot.assist_force_max", source: TermSource::Robot, scale: |v| v.max_assist_peak_fraction, what: "peak assist force of the assisted rollout, × body weight (scale: validate.max_assist_peak_fraction)" },
-    TermSpec { name: "robot.pelvis_acceleration_max_g", source: TermSource::Robot, scale: |v| v.max_pelvis_acceleration_g, what: "peak pelvis acceleration, g (scale: validate.max_pelvis_acceleration_g)" },
-    TermSpec { name: "robot.tracking_error_mean_mm", source: TermSource::Robot, scale: |_| 100.0, what: "mean tracking error of the free PD rollout, mm (scale 100 mm)" },
-    TermSpec { name: "robot.failed_checks", source: TermSource::Robot, scale: |_| 1.0, what: "checks the validator failed (scale 1)" },
+    TermSpec { name: "recon.foot_sliding_mm", source: TermSource::Recon, scale: |_| 2.0 },
+    TermSpec { name: "recon.rte_percent", source: TermSource::Recon, scale: |_| 2.0 },
+    TermSpec { name: "recon.jitter_ratio", source: TermSource::Recon, scale: |_| 2.0 },
+    TermSpec { name: "recon.penetration_mm", source: TermSource::Recon, scale: |_| 5.0 },
+    TermSpec { name: "recon.w_mpjpe_mm", source: TermSource::Recon, scale: |_| 100.0 },
+    TermSpec { name: "robot.foot_sliding_p95_mm", source: TermSource::Robot, scale: |v| v.max_sliding_p95_mm },
+    TermSpec { name: "robot.assist_force_max", source: TermSource::Robot, scale: |v| v.max_assist_peak_fraction },
+    TermSpec { name: "robot.pelvis_acceleration_max_g", source: TermSource::Robot, scale: |v| v.max_pelvis_acceleration_g },
+    TermSpec { name: "robot.tracking_error_mean_mm", source: TermSource::Robot, scale: |_| 100.0 },
+    TermSpec { name: "robot.failed_checks", source: TermSource::Robot, scale: |_| 1.0 },
 ];
 
 /// The objective when none is given: the world-motion targets and the robot's gates, weight 1.
