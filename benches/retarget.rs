@@ -1,7 +1,9 @@
 //! Retargeting speed, one thread: frames per second of the per-frame loop (two IK stages, the
 //! second under the self-collision and floor constraints) on real mocap, beside a baseline in the same run: one FK and the 14 task Jacobians
 //! per frame (a single linearisation, the least any Jacobian-based IK must do per frame).
-//! Run: `cargo bench --bench retarget` (needs ../shared/data).
+//! Run: `cargo bench --bench retarget [-- CLIP...]` (clips relative to ../shared/data; default:
+//! the short, fast clips that are slowest per frame, then the long ones); `MIMIC_BENCH_REPEATS`
+//! sets the runs per clip (default 5, median quoted).
 
 use std::time::Instant;
 
@@ -16,11 +18,15 @@ fn main() {
     let robot = RobotConfig::load_named(&paths.robots_dir(), "unitree_g1").unwrap();
     let model = RobotModel::load(&robot).unwrap();
     let config = Config::default();
-    for clip in ["mocap/cmu/02_05.amc", "mocap/bandai_namco/dataset-1_walk_normal_001.bvh", "mocap/bandai_namco/dataset-1_slash_normal_001.bvh"] {
+    let named: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let default = ["mocap/cmu/02_01.amc", "mocap/cmu/02_03.amc", "mocap/bandai_namco/dataset-1_dash_normal_001.bvh", "mocap/cmu/02_06.amc", "mocap/cmu/02_05.amc", "mocap/bandai_namco/dataset-1_walk_normal_001.bvh", "mocap/bandai_namco/dataset-1_slash_normal_001.bvh"];
+    let clips: Vec<String> = if named.is_empty() { default.iter().map(|c| c.to_string()).collect() } else { named };
+    let repeats: usize = std::env::var("MIMIC_BENCH_REPEATS").ok().and_then(|v| v.parse().ok()).unwrap_or(5).max(1);
+    for clip in &clips {
         let MotionInput::Mocap(human) = read_input(&[shared.join(clip)], &config.input).unwrap() else { panic!() };
         let mut loops = Vec::new();
         let mut last = None;
-        for _ in 0..3 {
+        for _ in 0..repeats {
             let out = mimic::retarget::run(&human, &robot, &model, &config.retarget).unwrap();
             loops.push(out.stats.per_frame_loop_s);
             last = Some(out);
@@ -42,9 +48,9 @@ fn main() {
         }
         let base = t.elapsed().as_secs_f64();
         std::hint::black_box(sink);
-        let loop_s = loops[1];
+        let loop_s = loops[loops.len() / 2];
         println!(
-            "{clip}: {n} frames, loop {:.0} frames/s (median of 3; {:.1} IK iterations/frame), setup {:.3} s once; baseline one linearisation/frame {:.0} frames/s; retargeting costs {:.0}× the baseline",
+            "{clip}: {n} frames, loop {:.0} frames/s (median of {repeats}; {:.1} IK iterations/frame), setup {:.3} s once; baseline one linearisation/frame {:.0} frames/s; retargeting costs {:.0}× the baseline",
             n as f64 / loop_s,
             out.stats.mean_iterations,
             out.stats.setup_s,

@@ -346,6 +346,10 @@ pub struct RetargetSection {
     pub given_contact_threshold: f64,
     /// Frames over which a planted foot's target blends into the human's swing (default 4).
     pub plant_blend_frames: usize,
+    /// A plant's offset from the human foot at its edges is spread over up to this much of the
+    /// swing next to it (s, default 0.5; at most the blend frames: made up within them, jerkier
+    /// by (swing / blend)³); a swing up to this long moves from one plant's offset to the next's.
+    pub plant_offset_spread_s: f64,
     /// A contact whose human foot turns by at least this is a pivot: the plant turns with the
     /// human's heading about the foot point that moves least, instead of holding one heading
     /// (rad; default 0.26 = 15°: a walking stance turns < 5°, and a 90° pivot held at its mean
@@ -455,6 +459,7 @@ impl Default for RetargetSection {
             min_contact_frames: 3,
             given_contact_threshold: 0.25,
             plant_blend_frames: 4,
+            plant_offset_spread_s: 0.5,
             plant_pivot_min_turn_rad: 0.26,
             foot_weight: 1000.0,
             foot_rotation_weight: 10.0,

@@ -20,9 +20,10 @@ pub type FootPose = (Vector3<f64>, UnitQuaternion<f64>);
 pub struct FootPlan {
     pub target: Vec<FootPose>,
     pub weight_share: Vec<f64>,
-    /// Frames where the foot swings clear of any plant and its blend (the IK then keeps its
-    /// sole `swing_clearance_m` above the floor as a hard constraint).
-    pub swing: Vec<bool>,
+    /// How high the sole must stay above the floor in each frame (m; the IK keeps it as a hard
+    /// constraint): `swing_clearance_m` where the foot swings clear of its plants and their
+    /// blends, 0 elsewhere.
+    pub clearance_m: Vec<f64>,
     /// Contacts (by first frame) whose plant pivots, and the turn it follows (rad).
     pub pivots: Vec<(usize, f64)>,
 }
@@ -102,9 +103,12 @@ fn plant(human: &[FootPose], sole_heading: &[f64], a: usize, e: usize, sole_exte
         // its Gaussian-smoothed course (σ = 3 frames), or the jitter would slide the sole
         let yaws = gaussian_smoothed(&yaws, 3.0);
         let origins: Vec<Vector2<f64>> = span.iter().map(|(p, _)| p.xy()).collect();
-        if let Some((c, m)) = pivot_point(&origins, &yaws) {
-            // the robot turns about a point of its own sole
+        if let Some((c, _)) = pivot_point(&origins, &yaws) {
+            // the robot turns about a point of its own sole, held where that point of the human
+            // foot is on average (the fit's own fixed point belongs to the unclamped point: on a
+            // short, noisy contact it lay 1.6 m from the foot)
             let c = Vector2::new(c.x.clamp(sole_extent.0.x, sole_extent.1.x), c.y.clamp(sole_extent.0.y, sole_extent.1.y));
+            let m = origins.iter().zip(&yaws).fold(Vector2::zeros(), |sum, (o, &y)| sum + o + nalgebra::Rotation2::new(y) * c) / origins.len() as f64;
             let poses = yaws
                 .iter()
                 .map(|&y| {
@@ -123,10 +127,70 @@ fn plant(human: &[FootPose], sole_heading: &[f64], a: usize, e: usize, sole_exte
     (vec![(at, yaw_rotation(sx.atan2(sy))); e - a + 1], None)
 }
 
+/// How far a plant's edge pose sits from the human foot at that frame: world position offset and
+/// heading offset (rad). The plant is flat; the human foot's tilt is left to the edge blend.
+type PlantOffset = (Vector3<f64>, f64);
+
+fn offset_at(human: &FootPose, plant: &FootPose) -> PlantOffset {
+    (plant.0 - human.0, wrap_pi(yaw_of(&plant.1) - yaw_of(&human.1)))
+}
+
+fn wrap_pi(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+/// One contact's frames and its plant's offsets from the human foot at its first and last frame.
+struct PlantEdges {
+    start: usize,
+    end: usize,
+    first: PlantOffset,
+    last: PlantOffset,
+}
+
+/// A swinging foot follows the human's foot shifted by the plants' offsets, each spread over up
+/// to `spread` frames of the swing next to its plant instead of being made up in the few blend
+/// frames: o(t) = o_b·(1 − S((t − e)/L)) + o_a·(1 − S((a − t)/L)) for a swing from the end e
+/// of one plant to the start a of the next, S the smootherstep and L = min(a − e, spread). In a
+/// swing no longer than `spread` this is o_b → o_a over the whole swing (S(τ) + S(1 − τ) = 1),
+/// and a plant that differs from where the human foot left or lands by d adds a jerk of at most
+/// 60·d/T³ over the swing's T seconds, where T was `plant_blend_frames` before; a longer swing
+/// follows the human's own foot in its middle. Before the first plant and after the last the
+/// plant's offset fades the same way.
+fn spread_offsets(target: &mut [FootPose], human: &[FootPose], edges: &[PlantEdges], in_contact: &[bool], spread: f64) {
+    let mut next = 0;
+    let fade = |frames: f64, length: f64| 1.0 - smootherstep(frames / length);
+    for f in 0..target.len() {
+        if in_contact[f] {
+            continue;
+        }
+        while next < edges.len() && edges[next].start <= f {
+            next += 1;
+        }
+        let before = next.checked_sub(1).map(|i| &edges[i]);
+        let after = edges.get(next);
+        let length = match (before, after) {
+            (Some(b), Some(a)) => ((a.start - b.end) as f64).min(spread),
+            _ => spread,
+        };
+        let (mut p, mut yaw) = (Vector3::zeros(), 0.0);
+        if let Some(b) = before {
+            let w = fade((f - b.end) as f64, length);
+            (p, yaw) = (p + w * b.last.0, yaw + w * b.last.1);
+        }
+        if let Some(a) = after {
+            let w = fade((a.start - f) as f64, length);
+            (p, yaw) = (p + w * a.first.0, yaw + w * a.first.1);
+        }
+        let (at, rotation) = human[f];
+        target[f] = (at + p, yaw_rotation(yaw) * rotation);
+    }
+}
+
 impl FootPlan {
     /// Plans one foot from the scaled human foot (sole-centre targets and rotations per frame),
     /// its contacts, and the robot's sole points relative to the sole centre (this foot's side).
-    pub fn build(human: Vec<FootPose>, foot: &HumanFoot, sole_points: &[Vector3<f64>], cfg: &RetargetSection) -> Self {
+    /// `fps` sets the frames `plant_offset_spread_s` spans.
+    pub fn build(human: Vec<FootPose>, foot: &HumanFoot, sole_points: &[Vector3<f64>], fps: f64, cfg: &RetargetSection) -> Self {
         let n = human.len();
         let b = cfg.plant_blend_frames;
         let lo = sole_points.iter().fold(Vector2::repeat(f64::INFINITY), |a, p| a.inf(&p.xy()));
@@ -137,11 +201,13 @@ impl FootPlan {
         // a smooth weight w (1 at the contact, 0 after plant_blend_frames): position, heading,
         // tilt and clearance together, so the foot leaves and reaches its plant at rest
         let mut blend: Vec<Option<(FootPose, f64)>> = vec![None; n];
+        let mut edges = Vec::with_capacity(foot.contacts.len());
         for &(a, e) in &foot.contacts {
             let (poses, turn) = plant(&human, &foot.sole_heading, a, e, (lo, hi), cfg);
             if let Some(t) = turn {
                 pivots.push((a, t));
             }
+            edges.push(PlantEdges { start: a, end: e, first: offset_at(&human[a], &poses[0]), last: offset_at(&human[e], &poses[e - a]) });
             target[a..=e].copy_from_slice(&poses);
             for k in 1..=b {
                 let w = smootherstep(1.0 - k as f64 / (b + 1) as f64);
@@ -153,6 +219,11 @@ impl FootPlan {
                 }
             }
         }
+        let spread = cfg.plant_offset_spread_s * fps;
+        if spread > b as f64 {
+            spread_offsets(&mut target, &human, &edges, &foot.in_contact, spread);
+        }
+        let mut clearance_m = vec![0.0; n];
         for f in 0..n {
             let mut near_plant = if foot.in_contact[f] { 1.0 } else { 0.0 };
             if let Some(((at, rotation), w)) = blend[f] {
@@ -172,6 +243,9 @@ impl FootPlan {
             let lowest = sole_points.iter().map(|p| (target[f].1 * p).z).fold(f64::INFINITY, f64::min);
             let clearance = (1.0 - near_plant) * cfg.swing_clearance_m;
             target[f].0.z = target[f].0.z.max(clearance - lowest);
+            // (a hard row in the swing only: easing it through the blends too made the solves
+            // fail, the kick's and the punch's soles overlapping the other leg in 2–3 frames)
+            clearance_m[f] = if blend[f].is_none() { clearance } else { 0.0 };
         }
         // the weight share: 1 in contact, swing_foot_weight / foot_weight in the swing,
         // log-linear over a smooth step of plant_blend_frames on each side of a contact
@@ -198,8 +272,7 @@ impl FootPlan {
                 ratio.powf(1.0 - t * t * (3.0 - 2.0 * t))
             })
             .collect();
-        let swing = (0..n).map(|f| !foot.in_contact[f] && blend[f].is_none()).collect();
-        Self { target, weight_share, swing, pivots }
+        Self { target, weight_share, clearance_m, pivots }
     }
 }
 
@@ -215,6 +288,67 @@ mod tests {
         let origins: Vec<Vector2<f64>> = yaws.iter().map(|&y| m - nalgebra::Rotation2::new(y) * c).collect();
         let (c_fit, m_fit) = pivot_point(&origins, &yaws).unwrap();
         assert!((c_fit - c).norm() < 1e-9 && (m_fit - m).norm() < 1e-9, "{c_fit} {m_fit}");
+    }
+
+    /// A foot that slides 10 cm through a contact (frames 0–19, x 0 → 0.1 m), swings to x = 0.4 m
+    /// (frames 20–39) and stands there (40–59).
+    fn sliding_then_swinging_foot() -> (Vec<FootPose>, HumanFoot) {
+        let x = |f: usize| if f < 20 { 0.1 * f as f64 / 19.0 } else if f < 40 { 0.1 + 0.3 * smootherstep((f - 19) as f64 / 21.0) } else { 0.4 };
+        let z = |f: usize| if (20..40).contains(&f) { 0.1 * (std::f64::consts::PI * (f - 19) as f64 / 21.0).sin() } else { 0.0 };
+        let human: Vec<FootPose> = (0..60).map(|f| (Vector3::new(x(f), 0.1, z(f)), UnitQuaternion::identity())).collect();
+        let in_contact: Vec<bool> = (0..60).map(|f| !(20..40).contains(&f)).collect();
+        let foot = HumanFoot { sole_mid: human.iter().map(|p| p.0).collect(), rotation: vec![UnitQuaternion::identity(); 60], sole_heading: vec![0.0; 60], contacts: vec![(0, 19), (40, 59)], in_contact };
+        (human, foot)
+    }
+
+    fn largest_third_difference(x: &[f64]) -> f64 {
+        x.windows(4).map(|w| (w[3] - 3.0 * w[2] + 3.0 * w[1] - w[0]).abs()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn a_plant_offset_is_made_up_over_the_whole_swing() {
+        let (human, foot) = sliding_then_swinging_foot();
+        let soles = [Vector3::new(-0.05, -0.03, 0.0), Vector3::new(0.1, 0.03, 0.0)];
+        // a spread of 1 s covers the 21-frame (0.7 s) swing
+        let cfg = RetargetSection { plant_offset_spread_s: 1.0, ..RetargetSection::default() };
+        let plan = FootPlan::build(human.clone(), &foot, &soles, 30.0, &cfg);
+        // the first plant holds the median x (0.05 m, 5 cm behind where the human foot leaves at
+        // frame 19), the second the human's 0.4 m: mid-swing, beyond the blends, the target is the
+        // human foot shifted by −5 cm × (1 − smootherstep((f − 19) / 21))
+        for f in 20 + cfg.plant_blend_frames..40 - cfg.plant_blend_frames {
+            let expected = human[f].0.x - 0.05 * (1.0 - smootherstep((f - 19) as f64 / 21.0));
+            assert!((plan.target[f].0.x - expected).abs() < 1e-3, "frame {f}: {} against {expected}", plan.target[f].0.x);
+        }
+        // a spread of 0.2 s (6 frames) fades the offset by frame 25 and the swing's middle is the
+        // human's own foot
+        let short = FootPlan::build(human.clone(), &foot, &soles, 30.0, &RetargetSection { plant_offset_spread_s: 0.2, ..cfg.clone() });
+        for f in 25..=34 {
+            assert!((short.target[f].0.x - human[f].0.x).abs() < 1e-9, "frame {f}: {} against {}", short.target[f].0.x, human[f].0.x);
+        }
+        // and the swing is smoother than with the offset made up within the blend frames
+        let xs = |p: &FootPlan| p.target[15..45].iter().map(|t| t.0.x).collect::<Vec<_>>();
+        let blended = FootPlan::build(human, &foot, &soles, 30.0, &RetargetSection { plant_offset_spread_s: 0.0, ..cfg });
+        let (spread_jerk, blend_jerk) = (largest_third_difference(&xs(&plan)), largest_third_difference(&xs(&blended)));
+        // (the offset's own part shrinks by (21 / 5)³; the human's swing and the edge blends stay)
+        assert!(spread_jerk < 0.5 * blend_jerk, "largest third difference {spread_jerk:.4} m spread, {blend_jerk:.4} m blended");
+    }
+
+    #[test]
+    fn a_short_pivot_whose_fit_leaves_the_sole_is_held_at_the_foot() {
+        // three frames turning 0.46 rad while the foot origin moves 10 cm sideways: the point of
+        // the foot that moves least lies ~20 cm to its side, off the sole
+        let yaws = [0.0, 0.23, 0.46];
+        let origins = [Vector2::new(0.0, 0.0), Vector2::new(0.0, 0.05), Vector2::new(0.0, 0.1)];
+        let (lo, hi) = (Vector2::new(-0.05, -0.03), Vector2::new(0.14, 0.03));
+        let (c, m) = pivot_point(&origins, &yaws).unwrap();
+        assert!(c.x < lo.x || c.x > hi.x || c.y < lo.y || c.y > hi.y, "the fit's point {c} is on the sole: the case is not tested");
+        let human: Vec<FootPose> = origins.iter().zip(yaws).map(|(o, y)| (Vector3::new(o.x, o.y, 0.0), yaw_rotation(y))).collect();
+        let (poses, turn) = plant(&human, &yaws, 0, 2, (lo, hi), &RetargetSection::default());
+        assert!(turn.is_some(), "a 0.46 rad turn pivots");
+        for (f, (p, _)) in poses.iter().enumerate() {
+            let off = (p.xy() - origins[f]).norm();
+            assert!(off < 0.06, "frame {f}: the plant is {off:.3} m from the foot (the fit's fixed point {m} is {:.3} m away)", m.norm());
+        }
     }
 
     #[test]

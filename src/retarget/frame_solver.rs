@@ -105,7 +105,7 @@ impl<'a> FrameSolver<'a> {
     /// Solves one frame. `speed_rad_s` bounds each joint's speed from the last frame (none on
     /// the first frame); `dt_s` is the frame time.
     pub fn solve(&mut self, tasks: &FrameTasks, speed_rad_s: Option<&[f64]>, dt_s: f64) -> Result<FrameOutcome, RetargetError> {
-        self.collision.set_swing_feet(if self.swing_constraint { tasks.swing_feet } else { [false; 2] });
+        self.collision.set_swing_clearance(if self.swing_constraint { tasks.swing_clearance_m } else { [0.0; 2] });
         let (model, cfg) = (self.model, self.cfg);
         let first = self.last.is_none();
         let posture_base = self.last.take().unwrap_or_else(|| IkState { world_from_root: tasks.root_target, q: self.q_stand.clone() });

@@ -6,7 +6,9 @@
 //! inside the limits and no faster than its neighbours). Each frame is then re-solved with its
 //! root held and its posture at the smoothed joints, the feet tasks alone, so planted feet stay
 //! exactly where the contact plan holds them, inside the frame's speed box about the previous
-//! output frame; a frame whose result overlaps a hull pair keeps its unsmoothed answer.
+//! output frame; a result that overlaps a hull pair, or puts a swinging foot more than 1 mm
+//! under its clearance, is solved again under the collision and floor constraints, and a frame
+//! still violating one keeps its unsmoothed answer.
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -15,6 +17,31 @@ use super::task_plan::TaskPlan;
 use super::{IkSolver, IkState, RetargetError, SelfCollisionModel};
 use crate::config::RetargetSection;
 use crate::robot::{RobotModel, RobotMotion};
+
+/// How far any link may move in the feet's re-solve from the smoothed pose (m): the pairs
+/// farther apart there are not queried.
+const RESOLVE_REACH_M: f64 = 0.1;
+
+/// How far below its clearance a swinging foot may end in a smoothed frame (m).
+const SWING_TOLERANCE_M: f64 = 0.001;
+
+/// Lifts the root so no sole point is under the floor (as the solve does; `poses` end at the
+/// lifted state), then whether two hulls overlap or a swinging foot is more than
+/// `SWING_TOLERANCE_M` under its clearance.
+fn violates(model: &RobotModel, dims: &RobotDims, collision: &SelfCollisionModel, foot_links: &[(usize, f64)], st: &mut IkState, poses: &mut [nalgebra::Isometry3<f64>]) -> Result<bool, RetargetError> {
+    model.forward_kinematics_into(&st.world_from_root, &st.q, poses)?;
+    let lowest = dims.lowest_sole_z(poses, foot_links);
+    if lowest < 0.0 {
+        st.world_from_root.translation.vector += Vector3::new(0.0, 0.0, -lowest);
+        model.forward_kinematics_into(&st.world_from_root, &st.q, poses)?;
+    }
+    // (the pairs whose bounding spheres are within clearance + band here: the others cannot
+    // overlap at these poses)
+    collision.prepare(poses, 0.0);
+    let overlaps = collision.summary(poses, 0.001).deepest.is_some();
+    collision.release();
+    Ok(overlaps || collision.swing_shortfall(poses) > SWING_TOLERANCE_M)
+}
 
 /// One (x_{t−1} + 2x_t + x_{t+1})/4 pass; the ends keep their value.
 fn binomial<T: Clone>(x: &[T], mix: impl Fn(&T, &T, &T) -> T) -> Vec<T> {
@@ -55,23 +82,24 @@ pub fn smooth(motion: &RobotMotion, plan: &TaskPlan, model: &RobotModel, dims: &
         let dt = 1.0 / motion.fps;
         let speed_box: Option<(Vec<f64>, Vec<f64>)> =
             speeds[f].as_ref().map(|v| out.q[f - 1].iter().zip(v).map(|(q, v)| (q - (1.0 - 1e-6) * v * dt, q + (1.0 - 1e-6) * v * dt)).unzip());
-        solver.solve_within(model, &mut st, &feet, &q[f], None, speed_box.as_ref().map(|(l, h)| (l.as_slice(), h.as_slice())));
-        model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
-        // no sole point under the floor (lift the root as the solve does), and no hull overlap
-        let lowest = dims.lowest_sole_z(&poses, foot_links);
-        if lowest < 0.0 {
-            st.world_from_root.translation.vector += Vector3::new(0.0, 0.0, -lowest);
+        let bounds = speed_box.as_ref().map(|(l, h)| (l.as_slice(), h.as_slice()));
+        collision.set_swing_clearance(plan.frames[f].swing_clearance_m);
+        // the feet alone first; a result that overlaps or sinks a swinging foot under its
+        // clearance is solved again from the smoothed pose under the collision and floor
+        // constraints (pairs within reach of it), and a frame still violating one keeps its
+        // unsmoothed answer
+        let smoothed = st.clone();
+        solver.solve_within(model, &mut st, &feet, &q[f], None, bounds);
+        if violates(model, dims, collision, foot_links, &mut st, &mut poses)? {
+            st = smoothed;
             model.forward_kinematics_into(&st.world_from_root, &st.q, &mut poses)?;
-        }
-        // (the pairs whose bounding spheres are within clearance + band here: the others cannot
-        // overlap at these poses)
-        collision.set_swing_feet(plan.frames[f].swing_feet);
-        collision.prepare(&poses, 0.0);
-        let overlaps = collision.summary(&poses, 0.001).deepest.is_some();
-        collision.release();
-        if overlaps {
-            kept.push(f);
-            continue;
+            collision.prepare(&poses, RESOLVE_REACH_M);
+            solver.solve_within(model, &mut st, &feet, &q[f], Some(collision), bounds);
+            collision.release();
+            if violates(model, dims, collision, foot_links, &mut st, &mut poses)? {
+                kept.push(f);
+                continue;
+            }
         }
         out.root_in_world[f] = st.world_from_root.translation.vector;
         out.world_from_root_rotation[f] = st.world_from_root.rotation;

@@ -119,7 +119,7 @@ pub fn run_with_contacts(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, rob
     let mut feet_by_side: Vec<&crate::robot::FootConfig> = robot.feet.iter().collect();
     feet_by_side.sort_by_key(|f| !f.side.starts_with('l'));
     let foot_bodies: Vec<String> = feet_by_side.iter().map(|f| f.body.clone()).collect();
-    let collision = SelfCollisionModel::build(model, &meshes, &foot_bodies, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, cfg.avoid_self_collision, cfg.swing_clearance_m)?;
+    let collision = SelfCollisionModel::build(model, &meshes, &foot_bodies, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, cfg.avoid_self_collision)?;
     let foot_links: Vec<(usize, f64)> = robot
         .feet
         .iter()

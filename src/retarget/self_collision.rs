@@ -73,10 +73,9 @@ pub struct SelfCollisionModel {
     pairs: Vec<LinkPair>,
     floor: Vec<usize>,
     /// The foot links (geometry index) by side (0 left, 1 right): floor links only while that
-    /// foot swings (`set_swing_feet`), at `swing_clearance_m` (a planted sole sits at 0).
+    /// foot is off its plant (`set_swing_clearance`), at its clearance (a planted sole sits at 0).
     feet: Vec<(usize, usize)>,
-    swing_clearance_m: f64,
-    swing: Cell<[bool; 2]>,
+    swing_clearance_m: Cell<[f64; 2]>,
     /// Clearance kept between hulls and above the floor (m).
     margin_m: f64,
     /// Pairs closer than clearance + band are linearised into constraints (m): the step then
@@ -185,9 +184,10 @@ impl SelfCollisionModel {
     /// mirrored: the G1 is left–right symmetric and mirrored geometry keeps the retarget exactly
     /// mirror-symmetric; centre links get a mirror-symmetric bound), the checked pairs with their
     /// clearances, and the floor links.
-    /// `foot_links` are [left, right]; a swing foot keeps `swing_clearance_m` above the floor.
+    /// `foot_links` are [left, right]; a foot off its plant keeps its clearance above the floor
+    /// (`set_swing_clearance`).
     #[allow(clippy::too_many_arguments)]
-    pub fn build(model: &RobotModel, meshes: &CollisionMeshes, foot_links: &[String], slices: usize, margin_m: f64, band_m: f64, tolerated_overlap_m: f64, self_collision: bool, swing_clearance_m: f64) -> Result<Self, RetargetError> {
+    pub fn build(model: &RobotModel, meshes: &CollisionMeshes, foot_links: &[String], slices: usize, margin_m: f64, band_m: f64, tolerated_overlap_m: f64, self_collision: bool) -> Result<Self, RetargetError> {
         let with_geometry: Vec<String> = meshes.links_with_collision().into_iter().filter(|n| model.link_id(n).is_ok()).collect();
         let twin = |n: &str| -> Option<String> {
             let t = if let Some(r) = n.strip_prefix("left_") { format!("right_{r}") } else { format!("left_{}", n.strip_prefix("right_")?) };
@@ -266,8 +266,7 @@ impl SelfCollisionModel {
             pairs: Vec::new(),
             floor,
             feet,
-            swing_clearance_m,
-            swing: Cell::new([false; 2]),
+            swing_clearance_m: Cell::new([0.0; 2]),
             margin_m,
             band_m,
             prepared: Default::default(),
@@ -369,10 +368,23 @@ impl SelfCollisionModel {
         *self.prepared.borrow_mut() = None;
     }
 
-    /// Which feet swing in the frame the next queries are about ([left, right]): those keep
-    /// `swing_clearance_m` above the floor as a hard constraint.
-    pub fn set_swing_feet(&self, swing: [bool; 2]) {
-        self.swing.set(swing);
+    /// How high above the floor each foot's sole must stay in the frame the next queries are
+    /// about ([left, right], m; 0: the foot is free to touch it, as a planted one).
+    pub fn set_swing_clearance(&self, clearance_m: [f64; 2]) {
+        self.swing_clearance_m.set(clearance_m);
+    }
+
+    /// How far the feet off their plants are below their clearance at a pose (m; ≤ 0: none is).
+    pub fn swing_shortfall(&self, poses: &[Isometry3<f64>]) -> f64 {
+        let clearance = self.swing_clearance_m.get();
+        let mut worst = f64::NEG_INFINITY;
+        for &(k, side) in self.feet.iter().filter(|(_, side)| clearance[*side] > 0.0) {
+            let g = &self.links[k];
+            for part in &g.parts {
+                worst = worst.max(clearance[side] - part.lowest(&poses[g.link]).1);
+            }
+        }
+        worst
     }
 
     /// Number of checked link pairs.
@@ -500,8 +512,8 @@ impl SelfCollisionModel {
             Some(p) => p.pairs.iter().for_each(|&k| visit(k)),
             None => (0..self.pairs.len()).for_each(visit),
         }
-        let swing = self.swing.get();
-        let swinging = self.feet.iter().filter(|(_, side)| swing[*side]).map(|(k, _)| (*k, self.swing_clearance_m));
+        let swing = self.swing_clearance_m.get();
+        let swinging = self.feet.iter().filter(|(_, side)| swing[*side] > 0.0).map(|(k, side)| (*k, swing[*side]));
         for (l, clearance) in self.floor.iter().map(|&l| (l, self.margin_m)).chain(swinging) {
             if !floor_wanted(l) {
                 continue;

@@ -22,8 +22,9 @@ pub struct FrameTasks {
     pub stage1: Vec<IkTask>,
     pub stage2: Vec<IkTask>,
     pub root_target: Isometry3<f64>,
-    /// [left, right]: the foot swings clear of its plants this frame.
-    pub swing_feet: [bool; 2],
+    /// [left, right]: how high the foot's sole must stay above the floor this frame (m;
+    /// `swing_clearance_m` where it swings clear of its plants and their blends, else 0).
+    pub swing_clearance_m: [f64; 2],
 }
 
 /// Every frame's tasks, and what the figures compare against.
@@ -116,7 +117,7 @@ impl TaskPlan {
             // the right sole mirrors the left
             let mirror = if side == 0 { 1.0 } else { -1.0 };
             let soles: Vec<Vector3<f64>> = dims.sole_points.iter().map(|p| Vector3::new(p.x, mirror * p.y, p.z)).collect();
-            FootPlan::build(human_foot, foot, &soles, cfg)
+            FootPlan::build(human_foot, foot, &soles, human.fps, cfg)
         });
 
         // ---- every frame's tasks
@@ -141,8 +142,8 @@ impl TaskPlan {
                 let wrist = elbow + dims.forearm_m * (wr - el).try_normalize(1e-9).unwrap_or(-Vector3::z());
                 Ok((elbow, wrist))
             };
-            let swing_feet = [feet[0].swing[f], feet[1].swing[f]];
-            let mut tasks = FrameTasks { stage1: Vec::new(), stage2: Vec::new(), root_target: Isometry3::from_parts(Translation3::from(root_pos), root_rot), swing_feet };
+            let swing_clearance_m = [feet[0].clearance_m[f], feet[1].clearance_m[f]];
+            let mut tasks = FrameTasks { stage1: Vec::new(), stage2: Vec::new(), root_target: Isometry3::from_parts(Translation3::from(root_pos), root_rot), swing_clearance_m };
             let mut k = 0;
             for &(hj, l, kind, stage) in &resolved {
                 let task = match kind {

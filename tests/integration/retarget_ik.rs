@@ -162,7 +162,7 @@ fn g1_collision_model() -> (mimic::robot::RobotConfig, mimic::robot::RobotModel,
     let mut feet_by_side: Vec<_> = robot.feet.iter().collect();
     feet_by_side.sort_by_key(|f| !f.side.starts_with('l'));
     let feet: Vec<String> = feet_by_side.iter().map(|f| f.body.clone()).collect();
-    let c = mimic::retarget::SelfCollisionModel::build(&model, &meshes, &feet, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, true, cfg.swing_clearance_m).unwrap();
+    let c = mimic::retarget::SelfCollisionModel::build(&model, &meshes, &feet, cfg.capsules_per_link, cfg.collision_margin_m, cfg.collision_band_m, cfg.tolerated_overlap_m, true).unwrap();
     (robot, model, c)
 }
 
@@ -204,7 +204,7 @@ fn a_swinging_foot_must_clear_the_floor_and_a_planted_one_may_touch_it() {
     let poses_at = |h: f64| model.forward_kinematics(&Isometry3::translation(0.0, 0.0, h), &q).unwrap();
     // lower the standing robot until a swinging left foot is just inside its clearance
     let swinging = |h: f64| {
-        c.set_swing_feet([true, false]);
+        c.set_swing_clearance([cfg.swing_clearance_m, 0.0]);
         c.worst_violation(&poses_at(h), 0.0)
     };
     let mut h = 1.0;
@@ -217,8 +217,8 @@ fn a_swinging_foot_must_clear_the_floor_and_a_planted_one_may_touch_it() {
     assert!((v2 - v1 - 0.005).abs() < 1e-6, "violation {v1} → {v2} over a 5 mm drop");
     assert!(v2 < cfg.swing_clearance_m, "the foot is still above the floor");
     // the same foot planted (not swinging) may sit there; the right foot swinging binds alike
-    c.set_swing_feet([false, false]);
+    c.set_swing_clearance([0.0, 0.0]);
     assert!(c.worst_violation(&poses_at(h - 0.005), 0.0) <= 0.0);
-    c.set_swing_feet([false, true]);
+    c.set_swing_clearance([0.0, cfg.swing_clearance_m]);
     assert!((c.worst_violation(&poses_at(h - 0.005), 0.0) - v2).abs() < 1e-3, "the G1's feet are mirror images");
 }
