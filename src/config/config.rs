@@ -347,7 +347,7 @@ pub struct RetargetSection {
     /// Frames over which a planted foot's target blends into the human's swing (default 4).
     pub plant_blend_frames: usize,
     /// A plant's offset from the human foot at its edges is spread over up to this much of the
-    /// swing next to it (s, default 0.5; at most the blend frames: made up within them, jerkier
+    /// swing next to it (s, default 0.25; at most the blend frames: made up within them, jerkier
     /// by (swing / blend)³); a swing up to this long moves from one plant's offset to the next's.
     pub plant_offset_spread_s: f64,
     /// A contact whose human foot turns by at least this is a pivot: the plant turns with the
@@ -459,7 +459,7 @@ impl Default for RetargetSection {
             min_contact_frames: 3,
             given_contact_threshold: 0.25,
             plant_blend_frames: 4,
-            plant_offset_spread_s: 0.5,
+            plant_offset_spread_s: 0.25,
             plant_pivot_min_turn_rad: 0.26,
             foot_weight: 1000.0,
             foot_rotation_weight: 10.0,
