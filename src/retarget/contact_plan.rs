@@ -2,8 +2,10 @@
 //!
 //! In a contact the foot is planted flat: held at one pose (median position, mean heading), or,
 //! when the human foot turns by more than `plant_pivot_min_turn_rad` (a pivot), turned with it
-//! about the foot point that moves least. Next to a contact the plant blends into the human's
-//! foot; a swing foot weighs `swing_foot_weight`, a planted one `foot_weight`.
+//! about the foot point that moves least. Between plants the swing follows the human's foot
+//! shifted by the plants' offsets from it, spread over up to `plant_offset_spread_s`; next to a
+//! contact the plant blends into that swing. A swing foot weighs `swing_foot_weight`, a planted
+//! one `foot_weight`, and clears the floor by `swing_clearance_m` beyond the blends.
 
 use nalgebra::{Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
 
@@ -49,7 +51,7 @@ fn unwrapped(headings: &[f64]) -> Vec<f64> {
     let mut out: Vec<f64> = Vec::with_capacity(headings.len());
     for &y in headings {
         out.push(match out.last() {
-            Some(prev) => prev + (y - prev + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI,
+            Some(prev) => prev + wrap_pi(y - prev),
             None => y,
         });
     }
@@ -135,6 +137,7 @@ fn offset_at(human: &FootPose, plant: &FootPose) -> PlantOffset {
     (plant.0 - human.0, wrap_pi(yaw_of(&plant.1) - yaw_of(&human.1)))
 }
 
+/// An angle in [−π, π).
 fn wrap_pi(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
