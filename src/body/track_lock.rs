@@ -79,7 +79,8 @@ pub fn lock_bones(motion: &HumanMotion) -> Result<(HumanMotion, LockReport), Bod
             for f in 0..frames {
                 for j in 0..n {
                     if let Some(p) = motion.skeleton.parents[j] {
-                        let d = motion.position(f, j) - motion.position(f, p);
+                        // aimed from the locked parent, so length errors do not add up down the chain
+                        let d = motion.position(f, j) - locked.positions[f * n + p];
                         let dir = d.try_normalize(1e-12).unwrap_or_else(Vector3::zeros);
                         locked.positions[f * n + j] = locked.positions[f * n + p] + dir * mean_len[j];
                     }

@@ -80,7 +80,7 @@ fn shared_mocap(paths: &ProjectPaths) -> anyhow::Result<Vec<PathBuf>> {
 fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, observations: Option<PathBuf>, config: &Config) -> anyhow::Result<Outcome> {
     let paths = ProjectPaths::discover()?;
     let clips = if clips.is_empty() { shared_mocap(&paths)? } else { clips };
-    println!("{:<28} {:>6} {:<10} {:>9} {:>9} {:>7} {:>13} {:>11} {:>8}", "clip", "frames", "stage", "W-MPJPE", "WA-MPJPE", "RTE %", "jitter/truth", "slide mm/f", "pen mm");
+    println!("{:<28} {:>6} {:<10} {:>9} {:>9} {:>7} {:>13} {:>12} {:>8}", "clip", "frames", "stage", "W-MPJPE", "WA-MPJPE", "RTE %", "jitter/truth", "slide/truth", "pen mm");
     let mut rows = Vec::new();
     for clip in &clips {
         let truth = match mimic::io::read_input(std::slice::from_ref(clip), &config.input)? {
@@ -96,8 +96,8 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, observations: Op
         }
         for (stage, m) in &row.stages {
             println!(
-                "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>11.2} {:>8.2}",
-                name, row.frames, stage, m.w_mpjpe100_mm, m.wa_mpjpe100_mm, m.rte_percent, m.jitter_10m_s3, m.truth_jitter_10m_s3, m.foot_sliding_mm_per_frame, m.penetration_mean_mm
+                "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>6.2}/{:<5.2} {:>8.2}",
+                name, row.frames, stage, m.w_mpjpe100_mm, m.wa_mpjpe100_mm, m.rte_percent, m.jitter_10m_s3, m.truth_jitter_10m_s3, m.foot_sliding_mm_per_frame, m.truth_foot_sliding_mm_per_frame, m.penetration_mean_mm
             );
         }
         rows.push(row);
@@ -106,8 +106,8 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, observations: Op
     for (k, (stage, _, _, _, _)) in mimic::recon::STAGES.iter().enumerate() {
         let mean = |f: &dyn Fn(&mimic::recon::ReconMetrics) -> f64| rows.iter().map(|r| f(&r.stages[k].1)).sum::<f64>() / rows.len().max(1) as f64;
         println!(
-            "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>11.2} {:>8.2}",
-            "", "", stage, mean(&|m| m.w_mpjpe100_mm), mean(&|m| m.wa_mpjpe100_mm), mean(&|m| m.rte_percent), mean(&|m| m.jitter_10m_s3), mean(&|m| m.truth_jitter_10m_s3), mean(&|m| m.foot_sliding_mm_per_frame), mean(&|m| m.penetration_mean_mm)
+            "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>6.2}/{:<5.2} {:>8.2}",
+            "", "", stage, mean(&|m| m.w_mpjpe100_mm), mean(&|m| m.wa_mpjpe100_mm), mean(&|m| m.rte_percent), mean(&|m| m.jitter_10m_s3), mean(&|m| m.truth_jitter_10m_s3), mean(&|m| m.foot_sliding_mm_per_frame), mean(&|m| m.truth_foot_sliding_mm_per_frame), mean(&|m| m.penetration_mean_mm)
         );
     }
     let frames: usize = rows.iter().map(|r| r.frames).sum();

@@ -2,7 +2,7 @@
 //! canonical joints, W-MPJPE100 (100-frame chunks rigidly aligned on their first two frames),
 //! WA-MPJPE100 (aligned on the whole chunk), RTE (root error after a rigid alignment of the
 //! whole path, % of the true path length), jitter (third difference × fps³, in 10 m/s³), foot
-//! sliding (mm/frame of the estimate's feet on the truth's contact frames), penetration (mm of
+//! sliding (mm/frame of the estimate's heels and toes on the truth's contact steps), penetration (mm of
 //! sole under the estimate's ground z = 0).
 
 use nalgebra::{Matrix3, Vector3};
@@ -17,6 +17,8 @@ pub struct ReconMetrics {
     pub jitter_10m_s3: f64,
     pub truth_jitter_10m_s3: f64,
     pub foot_sliding_mm_per_frame: f64,
+    /// The truth's own sliding on its contact frames (the floor the estimate can reach).
+    pub truth_foot_sliding_mm_per_frame: f64,
     pub penetration_mean_mm: f64,
 }
 
@@ -65,26 +67,32 @@ fn jitter(frames: &[Vec<Vector3<f64>>], fps: f64) -> f64 {
     sum / n.max(1) as f64
 }
 
-/// Per foot and frame, whether the truth's foot is in contact: its low point within 3 cm of
-/// the truth's floor (the 5th percentile of low points) and slower than 0.4 m/s.
-fn truth_contacts(gt: &HumanMotion) -> Vec<[bool; 2]> {
-    let sole = |f: usize, s: usize| {
-        let (h, t) = if s == 0 { (BodyJoint::LeftHeel, BodyJoint::LeftToe) } else { (BodyJoint::RightHeel, BodyJoint::RightToe) };
-        let (h, t) = (gt.canonical_position(f, h).expect("heel"), gt.canonical_position(f, t).expect("toe"));
-        if h.z < t.z { h } else { t }
-    };
-    let mut lows: Vec<f64> = (0..gt.n_frames).flat_map(|f| [sole(f, 0).z, sole(f, 1).z]).collect();
-    lows.sort_by(f64::total_cmp);
-    let floor = lows[lows.len() / 20];
-    (0..gt.n_frames)
-        .map(|f| {
-            [0, 1].map(|s| {
-                let (a, b) = if f == 0 { (0, 1.min(gt.n_frames - 1)) } else { (f - 1, f) };
-                let v = (sole(b, s) - sole(a, s)).norm() * gt.fps;
-                sole(f, s).z - floor < 0.03 && v < 0.4
-            })
-        })
-        .collect()
+/// The foot points sliding is measured on: each foot's heel and toe.
+const FOOT_POINTS: [BodyJoint; 4] = [BodyJoint::LeftHeel, BodyJoint::LeftToe, BodyJoint::RightHeel, BodyJoint::RightToe];
+
+/// Highest speed of a truth foot point that still counts as contact (m/s): WHAM/GVHMR's
+/// 1 cm/frame at their 30 fps.
+const CONTACT_SPEED_M_PER_S: f64 = 0.3;
+
+/// Per frame step t−1 → t (index t − 1) and foot point, whether the truth's point is in
+/// contact: it moved less than `CONTACT_SPEED_M_PER_S` over that step (WHAM/GVHMR's test).
+fn truth_contacts(gt: &[Vec<Vector3<f64>>], fps: f64) -> Vec<[bool; 4]> {
+    gt.windows(2).map(|w| FOOT_POINTS.map(|j| (w[1][j.index()] - w[0][j.index()]).norm() * fps < CONTACT_SPEED_M_PER_S)).collect()
+}
+
+/// Mean 3D step (m/frame) of the foot points of `joints` over the steps where the truth's
+/// point is in contact (WHAM/GVHMR's foot sliding).
+fn sliding(joints: &[Vec<Vector3<f64>>], contacts: &[[bool; 4]]) -> f64 {
+    let (mut slide, mut n) = (0.0, 0usize);
+    for (w, c) in joints.windows(2).zip(contacts) {
+        for (k, j) in FOOT_POINTS.iter().enumerate() {
+            if c[k] {
+                slide += (w[1][j.index()] - w[0][j.index()]).norm();
+                n += 1;
+            }
+        }
+    }
+    slide / n.max(1) as f64
 }
 
 /// Every metric of `est` against `gt` (same frames and rate).
@@ -109,22 +117,7 @@ pub fn measure(gt: &HumanMotion, est: &HumanMotion) -> ReconMetrics {
     let (r, t) = rigid_align(&re, &rg);
     let path: f64 = rg.windows(2).map(|p| (p[1] - p[0]).norm()).sum();
     let root_err = re.iter().zip(&rg).map(|(a, b)| (r * a + t - b).norm()).sum::<f64>() / n.max(1) as f64;
-    // foot sliding on the truth's contact frames: the estimate's foot centre, horizontal
-    let contacts = truth_contacts(gt);
-    let centre = |f: usize, s: usize| {
-        let (h, t) = if s == 0 { (BodyJoint::LeftHeel, BodyJoint::LeftToe) } else { (BodyJoint::RightHeel, BodyJoint::RightToe) };
-        (e[f][h.index()] + e[f][t.index()]) / 2.0
-    };
-    let (mut slide, mut slide_n) = (0.0, 0usize);
-    for f in 1..n {
-        for s in 0..2 {
-            if contacts[f][s] && contacts[f - 1][s] {
-                let d = centre(f, s) - centre(f - 1, s);
-                slide += (d.x * d.x + d.y * d.y).sqrt();
-                slide_n += 1;
-            }
-        }
-    }
+    let contacts = truth_contacts(&g, gt.fps);
     let soles = [BodyJoint::LeftHeel, BodyJoint::LeftToe, BodyJoint::RightHeel, BodyJoint::RightToe];
     let pen = (0..n).map(|f| soles.iter().map(|j| e[f][j.index()].z).fold(f64::INFINITY, f64::min).min(0.0).abs()).sum::<f64>() / n.max(1) as f64;
     ReconMetrics {
@@ -133,7 +126,8 @@ pub fn measure(gt: &HumanMotion, est: &HumanMotion) -> ReconMetrics {
         rte_percent: 100.0 * root_err / path.max(1e-9),
         jitter_10m_s3: jitter(&e, est.fps) / 10.0,
         truth_jitter_10m_s3: jitter(&g, gt.fps) / 10.0,
-        foot_sliding_mm_per_frame: 1000.0 * slide / slide_n.max(1) as f64,
+        foot_sliding_mm_per_frame: 1000.0 * sliding(&e, &contacts),
+        truth_foot_sliding_mm_per_frame: 1000.0 * sliding(&g, &contacts),
         penetration_mean_mm: 1000.0 * pen,
     }
 }

@@ -1,7 +1,8 @@
 //! The rig a position-only motion is smoothed in: per frame the root position and, per
 //! non-root joint, the world rotation of the bone that ends there, p_j = p_parent + R_j·o_j with a
 //! fixed offset o_j = L_j·d_j (L_j the median bone length, d_j its first-frame direction).
-//! Fitting carries each bone's rotation from frame to frame by the smallest turn that meets the
+//! Fitting aims each bone from its rebuilt parent at the observed joint (length errors do not
+//! add up down the chain) and carries its rotation from frame to frame by the smallest turn that meets the
 //! observed direction (parallel transport), so its twist stays continuous.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -58,17 +59,23 @@ impl BoneRig {
         let rig = Self { parents: skeleton.parents.clone(), root, offsets, chains };
         let mut poses: Vec<RigPose> = Vec::with_capacity(frames.len());
         for t in 0..frames.len() {
-            let rotations = (0..n)
-                .map(|j| {
-                    let prev = poses.last().map(|p: &RigPose| p.rotations[j]).unwrap_or_else(UnitQuaternion::identity);
-                    let b = bone(t, j);
-                    if j == root || b.norm() < 1e-9 {
-                        return prev;
-                    }
-                    let now = prev * rig.offsets[j];
-                    UnitQuaternion::rotation_between(&now, &b).map(|turn| turn * prev).unwrap_or(prev)
-                })
-                .collect();
+            // each bone aims from its rebuilt parent at the observed joint, so a bone's length
+            // error stays at its own joint instead of adding up down the chain
+            let mut rotations = Vec::with_capacity(n);
+            let mut rebuilt = vec![Vector3::zeros(); n];
+            for j in 0..n {
+                let prev = poses.last().map(|p: &RigPose| p.rotations[j]).unwrap_or_else(UnitQuaternion::identity);
+                let Some(parent) = skeleton.parents[j] else {
+                    rebuilt[j] = frames[t][j];
+                    rotations.push(prev);
+                    continue;
+                };
+                let aim = frames[t][j] - rebuilt[parent];
+                let now = prev * rig.offsets[j];
+                let r = if aim.norm() < 1e-9 { prev } else { UnitQuaternion::rotation_between(&now, &aim).map(|turn| turn * prev).unwrap_or(prev) };
+                rebuilt[j] = rebuilt[parent] + r * rig.offsets[j];
+                rotations.push(r);
+            }
             poses.push(RigPose { root: frames[t][root], rotations });
         }
         Some((rig, poses))
