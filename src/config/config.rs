@@ -137,15 +137,18 @@ pub struct GroundSection {
     pub lock_bones: bool,
     pub smooth: bool,
     pub optimise_root: bool,
-    /// Contact foot locking after the root optimisation (default true): while a foot's own
-    /// contact likelihood w (the soft contact before its softmax, σ_h and σ_v as above) is above
-    /// `foot_lock_from` (default 0.3) its centre holds one point, fully from `foot_lock_full`
-    /// (default 0.7), the leg re-solved by two-bone IK. The root optimisation moves only the
-    /// root, so per-joint noise and smoothing's blur of the foot's stops otherwise stay as
-    /// sliding; w, not p, so both feet of a double stance lock (docs/world_motion.md).
+    /// Contact foot locking after the root optimisation (default true): a heel or toe in
+    /// contact holds one point, the foot moved rigidly and the leg re-solved by two-bone IK.
+    /// Contact is the cheapest contact/free segmentation of the likelihood w (the soft contact
+    /// before its softmax, σ_h and σ_v as above; w, not p, so both feet of a double stance
+    /// lock): free costs −ln `foot_lock_threshold` per frame (default 0.5: contact wherever
+    /// w is likelier than not), each change `foot_lock_switch_cost` nats (default 4: a contact
+    /// or a swing must be seen over a few frames). The root optimisation moves only the root,
+    /// so per-joint noise and smoothing's blur of the foot's stops otherwise stay as sliding
+    /// (docs/world_motion.md).
     pub foot_lock: bool,
-    pub foot_lock_from: f64,
-    pub foot_lock_full: f64,
+    pub foot_lock_threshold: f64,
+    pub foot_lock_switch_cost: f64,
 }
 
 /// The sliding-window smoother (src/smooth/, docs/world_motion.md): weights of its energy,
@@ -213,7 +216,7 @@ impl Default for GroundSection {
             robust_scale_m: 0.05,
             up_prior_m: 0.05,
             max_depth_shift: 0.4,
-            contact_sigma_m: 0.05,
+            contact_sigma_m: 0.15,
             contact_softmax_k: 10.0,
             contact_speed_sigma_m_per_s: 1.0,
             slide_weight: 100.0,
@@ -228,8 +231,8 @@ impl Default for GroundSection {
             smooth: true,
             optimise_root: true,
             foot_lock: true,
-            foot_lock_from: 0.3,
-            foot_lock_full: 0.7,
+            foot_lock_threshold: 0.5,
+            foot_lock_switch_cost: 4.0,
         }
     }
 }

@@ -219,7 +219,7 @@ fn locking_gives_every_bone_zero_spread_and_reports_the_displacement() {
 }
 
 #[test]
-fn position_only_locking_keeps_directions_and_fixes_lengths() {
+fn position_only_locking_aims_each_bone_at_its_seen_joint_and_fixes_lengths() {
     let m = mocap(&shared().join("mocap/bandai_namco/dataset-1_walk_normal_001.bvh"));
     let mut noisy = m.clone();
     noisy.rotations = None;
@@ -237,13 +237,20 @@ fn position_only_locking_keeps_directions_and_fixes_lengths() {
     let (locked, report) = lock_bones(&noisy).unwrap();
     assert!(report.bone_length_spread_after_m < 1e-9);
     assert!(report.bone_length_cv_before > 0.01);
-    // directions kept
-    let f = 10;
-    for j in 0..n {
-        if let Some(p) = m.skeleton.parents[j] {
-            let a = (noisy.position(f, j) - noisy.position(f, p)).try_normalize(1e-9);
-            let b = (locked.position(f, j) - locked.position(f, p)).try_normalize(1e-9);
-            if let (Some(a), Some(b)) = (a, b) { assert!(a.dot(&b) > 1.0 - 1e-9); }
+    // each bone points from its locked parent at the joint as seen, so the joint's error is
+    // its own bone's length mismatch and no more
+    for f in [10, 40] {
+        for j in 0..n {
+            if let Some(p) = m.skeleton.parents[j] {
+                let a = (noisy.position(f, j) - locked.position(f, p)).try_normalize(1e-9);
+                let b = (locked.position(f, j) - locked.position(f, p)).try_normalize(1e-9);
+                if let (Some(a), Some(b)) = (a, b) {
+                    assert!(a.dot(&b) > 1.0 - 1e-9, "frame {f} joint {j}");
+                }
+                let seen = (noisy.position(f, j) - locked.position(f, p)).norm();
+                let length = (locked.position(f, j) - locked.position(f, p)).norm();
+                assert!(((locked.position(f, j) - noisy.position(f, j)).norm() - (seen - length).abs()).abs() < 1e-9);
+            }
         }
     }
 }
