@@ -72,7 +72,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     let config = mimic::config::Config::load(cli.config.as_deref(), &cli.overrides)?;
     match cli.command {
         Command::Validate(args) => validate::run(args, &config),
-        Command::Regress(args) => regress::run(args, &config),
+        Command::Regress(args) => regress::run(args, &config, &regress::Forwarded { config: cli.config.clone(), overrides: cli.overrides.clone() }),
         Command::Tune(args) => tune::run(args, &config),
         Command::Robot(args) => robot_info::run(args, &config),
         Command::Inspect(args) => inspect::run(args, &config),

@@ -49,7 +49,15 @@ pub struct RegressArgs {
     pub merge: Vec<PathBuf>,
 }
 
-pub fn run(args: RegressArgs, _config: &Config) -> anyhow::Result<Outcome> {
+/// The command line's own `--config` and `--set`, passed on to every scenario's run (after the
+/// scenario's `[set]`, so the command line wins).
+#[derive(Debug, Clone, Default)]
+pub struct Forwarded {
+    pub config: Option<PathBuf>,
+    pub overrides: Vec<String>,
+}
+
+pub fn run(args: RegressArgs, _config: &Config, forwarded: &Forwarded) -> anyhow::Result<Outcome> {
     let paths = ProjectPaths::discover()?;
     let name = args.tag.clone().unwrap_or_else(|| "all".into());
     let baseline_path = args.baseline.clone().unwrap_or_else(|| paths.root.join("reports/baselines").join(format!("{name}.json")));
@@ -81,7 +89,7 @@ pub fn run(args: RegressArgs, _config: &Config) -> anyhow::Result<Outcome> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     eprintln!("[regress] {} scenarios{} on {jobs} job(s), data root {}", scenarios.len(), shard.map(|(i, n)| format!(" (shard {i}/{n})")).unwrap_or_default(), data_root.display());
-    let results = run_all(&scenarios, &inputs, &out, jobs)?;
+    let results = run_all(&scenarios, &inputs, &out, jobs, forwarded)?;
     let baseline = read_baseline(&baseline_path)?;
     finish(&results, baseline.as_ref(), &out, &baseline_path, args.update_baseline)
 }
@@ -96,7 +104,7 @@ pub(super) fn data_root(explicit: Option<PathBuf>, paths: &ProjectPaths) -> anyh
 }
 
 /// Runs each scenario as `mimic validate` in its own process, `jobs` at a time.
-fn run_all(scenarios: &[Scenario], inputs: &[PathBuf], out: &Path, jobs: usize) -> anyhow::Result<Vec<ScenarioResult>> {
+fn run_all(scenarios: &[Scenario], inputs: &[PathBuf], out: &Path, jobs: usize, forwarded: &Forwarded) -> anyhow::Result<Vec<ScenarioResult>> {
     let exe = std::env::current_exe().context("finding the mimic executable")?;
     let next = Mutex::new(0usize);
     let results = Mutex::new(Vec::new());
@@ -111,7 +119,7 @@ fn run_all(scenarios: &[Scenario], inputs: &[PathBuf], out: &Path, jobs: usize) 
                         i
                     };
                     let Some(s) = scenarios.get(i) else { break };
-                    let r = run_one(&exe, s, &inputs[i], &out.join(&s.name));
+                    let r = run_one(&exe, s, &inputs[i], &out.join(&s.name), forwarded);
                     eprintln!("[regress] {}: {} in {:.1} s", s.name, r.error.as_deref().unwrap_or("done"), r.wall_s);
                     results.lock().expect("results").push(r);
                 }
@@ -123,11 +131,14 @@ fn run_all(scenarios: &[Scenario], inputs: &[PathBuf], out: &Path, jobs: usize) 
     Ok(results)
 }
 
-fn run_one(exe: &Path, s: &Scenario, input: &Path, dir: &Path) -> ScenarioResult {
+fn run_one(exe: &Path, s: &Scenario, input: &Path, dir: &Path, forwarded: &Forwarded) -> ScenarioResult {
     let t0 = Instant::now();
     let mut cmd = std::process::Command::new(exe);
     cmd.arg("validate").arg(input).arg("--out").arg(dir).arg("--no-preview");
-    for a in s.set_args() {
+    if let Some(c) = &forwarded.config {
+        cmd.arg("--config").arg(c);
+    }
+    for a in s.set_args().into_iter().chain(forwarded.overrides.iter().cloned()) {
         cmd.arg("--set").arg(a);
     }
     let output = cmd.output();

@@ -147,6 +147,9 @@ pub struct GroundSection {
     /// so per-joint noise and smoothing's blur of the foot's stops otherwise stay as sliding
     /// (docs/world_motion.md).
     pub foot_lock: bool,
+    /// σ_h of the lock's contact likelihood (m; default 0.15: the estimate's stance heels and
+    /// toes sit 0–14 cm up, each joint with its own bias).
+    pub foot_lock_sigma_m: f64,
     pub foot_lock_threshold: f64,
     pub foot_lock_switch_cost: f64,
 }
@@ -216,7 +219,7 @@ impl Default for GroundSection {
             robust_scale_m: 0.05,
             up_prior_m: 0.05,
             max_depth_shift: 0.4,
-            contact_sigma_m: 0.15,
+            contact_sigma_m: 0.05,
             contact_softmax_k: 10.0,
             contact_speed_sigma_m_per_s: 1.0,
             slide_weight: 100.0,
@@ -231,6 +234,7 @@ impl Default for GroundSection {
             smooth: true,
             optimise_root: true,
             foot_lock: true,
+            foot_lock_sigma_m: 0.15,
             foot_lock_threshold: 0.5,
             foot_lock_switch_cost: 4.0,
         }

@@ -55,6 +55,11 @@ fn a_planted_regression_is_caught_named_and_the_baseline_is_kept() {
     assert!(junit.contains("<testcase classname=\"mimic.regress\" name=\"walk\"") && junit.contains("<failure type=\"regressed\""), "{junit}");
     assert!(std::fs::read_to_string(out3.join("regress.md")).unwrap().contains("| walk | 0 | verdict_pass | 1.000 | 0.000 |"));
     assert_eq!(std::fs::read(&baseline).unwrap(), written, "a failing run must not touch the baseline");
+    // the same planted change from the command line reaches the runs too
+    scenario(&suite, "walk", "mocap/bandai_namco/dataset-1_walk_normal_002.bvh", "");
+    let o = mimic(&["regress", p(&suite), "--baseline", p(&baseline), "--data-root", root, "--out", p(&tmp.path().join("o4")), "--set", "retarget.contact_height_m=0.0"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("REGRESSION walk track 0 verdict_pass: 1.000 → 0.000"), "{}", text(&o));
 }
 
 #[test]
