@@ -152,6 +152,9 @@ pub struct GroundSection {
     pub foot_lock_sigma_m: f64,
     pub foot_lock_threshold: f64,
     pub foot_lock_switch_cost: f64,
+    /// Between contacts a heel or toe follows its seen path shifted by the holds' offsets, each
+    /// faded over this time (s; default 0.25: a walk's swing) instead of snapping back.
+    pub foot_lock_spread_s: f64,
 }
 
 /// The sliding-window smoother (src/smooth/, docs/world_motion.md): weights of its energy,
@@ -237,6 +240,7 @@ impl Default for GroundSection {
             foot_lock_sigma_m: 0.15,
             foot_lock_threshold: 0.5,
             foot_lock_switch_cost: 4.0,
+            foot_lock_spread_s: 0.25,
         }
     }
 }

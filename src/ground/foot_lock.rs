@@ -3,12 +3,12 @@
 //!
 //! Per point (heel, toe): contact runs are the cheapest contact/free segmentation of the
 //! likelihood w = exp(−d²/2σ_h²)·exp(−v²/2σ_v²) of the foot's lowest point d and the point's
-//! own speed v (`lock_weights`; w, not the softmaxed p, so both feet of a double stance lock).
-//! A run's anchor is its mean position (3D); the point is pulled to it with a weight ω that is 1
-//! in the run and fades just outside it. A toe-off holds the toe and lets the heel rise; a flat
-//! foot holds both (`foot_move`). The ankle and every joint below it move rigidly; the knee is
-//! re-placed so thigh and shank keep their lengths, in the plane of hip, old knee and new ankle
-//! (two-bone IK, hip fixed).
+//! own speed v (`contact_frames`; w, not the softmaxed p, so both feet of a double stance lock).
+//! In a run the point goes to the run's mean position (3D); between runs it keeps the runs'
+//! end offsets, faded over the gap (`offsets`), so it never snaps back. A toe-off holds the toe
+//! and lets the heel rise. The ankle and every joint below it move rigidly (`foot_move`); the
+//! knee is re-placed so thigh and shank keep their lengths, in the plane of hip, old knee and
+//! new ankle (two-bone IK, hip fixed).
 
 use nalgebra::Vector3;
 
@@ -24,6 +24,8 @@ pub struct FootLockSettings {
     pub threshold: f64,
     /// Cost of a change between contact and free (nats).
     pub switch_cost: f64,
+    /// Time over which a hold's offset fades out after a contact and in before one (s).
+    pub spread_s: f64,
 }
 
 /// What locking did to one motion.
@@ -116,14 +118,13 @@ fn two_bone(hip: Vector3<f64>, knee: Vector3<f64>, ankle: Vector3<f64>, ankle_ne
     (hip + axis * along + bend.normalize() * off, ankle_out)
 }
 
-/// A point's lock weight per frame. The contact likelihood w of the foot's sole height and
-/// the point's own speed (central difference over ±`SPEED_SPAN` frames: a slow bias's
+/// A point's contact frames. The contact likelihood w of the foot's sole height and the
+/// point's own speed (central difference over ±`SPEED_SPAN` frames: a slow bias's
 /// frame-to-frame wobble averages out) segments the frames into contact and free by the
 /// cheapest two-state path (Viterbi): a frame costs −ln w in contact and −ln `threshold` free,
 /// each change of state costs `switch_cost` nats, so one noisy frame neither starts nor breaks
-/// a contact. ω = 1 in contact, fading by a smootherstep over `EASE_FRAMES` frames on either
-/// side (a foot leaves and reaches its hold with continuous velocity and acceleration).
-fn lock_weights(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootLockSettings) -> (Vec<bool>, Vec<f64>) {
+/// a contact.
+fn contact_frames(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootLockSettings) -> Vec<bool> {
     let n = points.len();
     let cost_in: Vec<f64> = (0..n)
         .map(|f| {
@@ -132,24 +133,11 @@ fn lock_weights(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootLoc
             -contact_likelihood(sole_z[f].max(0.0), speed, cfg.sigma_h_m, cfg.sigma_v_m_per_s).max(1e-300).ln()
         })
         .collect();
-    let contact = segment(&cost_in, -cfg.threshold.clamp(1e-9, 1.0).ln(), cfg.switch_cost);
-    // full inside a contact, fading (smootherstep) over `EASE_FRAMES` frames outside it
-    let w = (0..n)
-        .map(|f| {
-            (0..=EASE_FRAMES)
-                .filter(|&d| contact[f.saturating_sub(d)] || contact[(f + d).min(n - 1)])
-                .map(|d| {
-                    let x = 1.0 - d as f64 / (EASE_FRAMES + 1) as f64;
-                    x * x * x * (x * (6.0 * x - 15.0) + 10.0)
-                })
-                .fold(0.0, f64::max)
-        })
-        .collect();
-    (contact, w)
+    segment(&cost_in, -cfg.threshold.clamp(1e-9, 1.0).ln(), cfg.switch_cost)
 }
 
-/// Frames over which a lock fades out after a contact and in before one.
-const EASE_FRAMES: usize = 4;
+/// How far heel and toe may still go to their holds past an ankle the leg cannot reach (m).
+const MAX_FOOT_STRETCH_M: f64 = 0.05;
 
 /// Frames on each side of the speed's central difference.
 const SPEED_SPAN: usize = 2;
@@ -182,12 +170,18 @@ fn segment(cost_in: &[f64], cost_out: f64, switch: f64) -> Vec<bool> {
     path
 }
 
-/// Where a point is held per frame: the mean of its positions over each contact run; a frame
-/// outside the runs takes the nearest run's (it fades toward it, `lock_weights`), so two
-/// contacts' fades never merge them into one hold.
-fn anchors(points: &[Vector3<f64>], contact: &[bool]) -> Vec<Vector3<f64>> {
+fn smootherstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * x * (x * (6.0 * x - 15.0) + 10.0)
+}
+
+/// Per frame, how far a point moves: in a contact run to the run's mean position (its hold);
+/// between runs, the offsets it had at the ends of the runs on either side, each faded out by a
+/// smootherstep over L = min(gap, `spread_frames`) frames and summed (a short swing goes from
+/// one hold's offset to the next; a long one follows the point as seen in its middle).
+fn offsets(points: &[Vector3<f64>], contact: &[bool], spread_frames: usize) -> Vec<Vector3<f64>> {
     let n = points.len();
-    let mut runs: Vec<(usize, usize, Vector3<f64>)> = Vec::new();
+    let mut runs: Vec<(usize, usize)> = Vec::new();
     let mut f = 0;
     while f < n {
         if !contact[f] {
@@ -198,29 +192,42 @@ fn anchors(points: &[Vector3<f64>], contact: &[bool]) -> Vec<Vector3<f64>> {
         while f < n && contact[f] {
             f += 1;
         }
-        runs.push((start, f, points[start..f].iter().sum::<Vector3<f64>>() / (f - start) as f64));
+        runs.push((start, f));
     }
-    (0..n)
-        .map(|f| {
-            let gap = |r: &(usize, usize, Vector3<f64>)| if f < r.0 { r.0 - f } else if f >= r.1 { f + 1 - r.1 } else { 0 };
-            runs.iter().min_by_key(|r| gap(r)).map(|r| r.2).unwrap_or_else(Vector3::zeros)
-        })
-        .collect()
+    let mut out = vec![Vector3::zeros(); n];
+    // (offset at the run's first frame, at its last)
+    let mut ends = Vec::with_capacity(runs.len());
+    for &(a, b) in &runs {
+        let hold = points[a..b].iter().sum::<Vector3<f64>>() / (b - a) as f64;
+        for k in a..b {
+            out[k] = hold - points[k];
+        }
+        ends.push((out[a], out[b - 1]));
+    }
+    let fade = |distance: usize, l: usize| 1.0 - smootherstep(distance as f64 / (l + 1) as f64);
+    for (i, &(a, b)) in runs.iter().enumerate() {
+        // the free frames after this run, up to the next one (or the clip's end)
+        let next = runs.get(i + 1).map(|r| r.0).unwrap_or(n);
+        let l = (next - b).min(spread_frames);
+        for k in b..next {
+            out[k] += ends[i].1 * fade(k + 1 - b, l);
+        }
+        // the free frames before this run, back to the previous one (or the clip's start)
+        let prev = if i == 0 { 0 } else { runs[i - 1].1 };
+        let l = (a - prev).min(spread_frames);
+        for k in prev..a {
+            out[k] += ends[i].0 * fade(a - k, l);
+        }
+    }
+    out
 }
 
-/// The foot's rigid move for one frame: heel and toe (h, t) pulled toward their anchors with
-/// weights ω_h, ω_t. Translation Δ = (ω_h·d_h + ω_t·d_t)/(ω_h + ω_t) with d = ω·(anchor − point);
-/// rotation about the heel–toe midpoint by min(ω_h, ω_t) of the turn that takes t − h onto the
-/// anchors' t − h. Returns p ↦ R·(p − c) + c + Δ as (R, c, Δ).
-fn foot_move(h: Vector3<f64>, t: Vector3<f64>, anchor: [Vector3<f64>; 2], w: [f64; 2]) -> (nalgebra::UnitQuaternion<f64>, Vector3<f64>, Vector3<f64>) {
-    let d = [(anchor[0] - h) * w[0], (anchor[1] - t) * w[1]];
-    let delta = (d[0] * w[0] + d[1] * w[1]) / (w[0] + w[1]).max(1e-12);
-    let share = w[0].min(w[1]);
-    let turn = if share > 0.0 {
-        nalgebra::UnitQuaternion::rotation_between(&(t - h), &(anchor[1] - anchor[0])).map(|r| nalgebra::UnitQuaternion::identity().slerp(&r, share)).unwrap_or_else(nalgebra::UnitQuaternion::identity)
-    } else {
-        nalgebra::UnitQuaternion::identity()
-    };
+/// The foot's rigid move for one frame that best takes heel h and toe t to h' and t':
+/// translation Δ = the mean of their moves, rotation about the heel–toe midpoint c by the turn
+/// that takes t − h onto t' − h'. Returns p ↦ R·(p − c) + c + Δ as (R, c, Δ).
+fn foot_move(h: Vector3<f64>, t: Vector3<f64>, h_to: Vector3<f64>, t_to: Vector3<f64>) -> (nalgebra::UnitQuaternion<f64>, Vector3<f64>, Vector3<f64>) {
+    let delta = ((h_to - h) + (t_to - t)) / 2.0;
+    let turn = nalgebra::UnitQuaternion::rotation_between(&(t - h), &(t_to - h_to)).unwrap_or_else(nalgebra::UnitQuaternion::identity);
     (turn, (h + t) / 2.0, delta)
 }
 
@@ -240,15 +247,14 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
         let toes: Vec<Vector3<f64>> = (0..n).map(|f| motion.position(f, leg.toe)).collect();
         // the foot is down by its lowest point, each point still by its own speed
         let sole_z: Vec<f64> = heels.iter().zip(&toes).map(|(h, t)| h.z.min(t.z)).collect();
-        let ((heel_contact, heel_w), (toe_contact, toe_w)) = (lock_weights(&heels, &sole_z, motion.fps, cfg), lock_weights(&toes, &sole_z, motion.fps, cfg));
-        let anchor = [anchors(&heels, &heel_contact), anchors(&toes, &toe_contact)];
-        let w = [heel_w, toe_w];
+        let spread = (cfg.spread_s * motion.fps).round().max(0.0) as usize;
+        let d = [offsets(&heels, &contact_frames(&heels, &sole_z, motion.fps, cfg), spread), offsets(&toes, &contact_frames(&toes, &sole_z, motion.fps, cfg), spread)];
         for k in 0..n {
-            let wk = [w[0][k], w[1][k]];
-            if wk[0] <= 0.0 && wk[1] <= 0.0 {
+            if d[0][k].norm() < 1e-9 && d[1][k].norm() < 1e-9 {
                 continue;
             }
-            let (turn, c, delta) = foot_move(heels[k], toes[k], [anchor[0][k], anchor[1][k]], wk);
+            let to = [heels[k] + d[0][k], toes[k] + d[1][k]];
+            let (turn, c, delta) = foot_move(heels[k], toes[k], to[0], to[1]);
             let base = k * nj;
             let (hip, knee, ankle) = (motion.positions[base + leg.hip], motion.positions[base + leg.knee], motion.positions[base + leg.ankle]);
             let wanted = turn * (ankle - c) + c + delta;
@@ -264,12 +270,12 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
                 let p = motion.positions[base + j];
                 motion.positions[base + j] = turn * (p - c) + c + delta + short;
             }
-            // heel and toe end at their held points: a rigid foot cannot meet both when its
-            // heel–toe distance differs from the anchors' (each is its own bone from the ankle)
+            // heel and toe end where they go (less what the leg cannot reach): a rigid foot
+            // cannot meet both when its heel–toe distance differs from the holds' (each is its
+            // own bone from the ankle)
             for (point, j) in [(0, leg.heel_joint), (1, Some(leg.toe))] {
                 if let Some(j) = j.filter(|j| leg.leaves.contains(j)) {
-                    let p = motion.positions[base + j];
-                    motion.positions[base + j] = p + (anchor[point][k] - p) * wk[point];
+                    motion.positions[base + j] = to[point] + short * (1.0 - MAX_FOOT_STRETCH_M / short.norm().max(1e-12)).max(0.0);
                 }
             }
             figures.max_shift_m = figures.max_shift_m.max((ankle_new - ankle).xy().norm());
@@ -284,7 +290,7 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
 mod tests {
     use super::*;
 
-    const SETTINGS: FootLockSettings = FootLockSettings { sigma_h_m: 0.05, sigma_v_m_per_s: 1.0, threshold: 0.5, switch_cost: 4.0 };
+    const SETTINGS: FootLockSettings = FootLockSettings { sigma_h_m: 0.05, sigma_v_m_per_s: 1.0, threshold: 0.5, switch_cost: 4.0, spread_s: 0.25 };
 
     /// Lifts the left foot by `dz` on every frame.
     fn lift_left(m: &mut HumanMotion, dz: f64) {
@@ -397,6 +403,29 @@ mod tests {
         // the heel still rises as it did
         assert!(heel(&m, 15).z - heel(&m, 7).z > 0.6, "{} → {}", heel(&m, 7).z, heel(&m, 15).z);
         assert!((heel(&m, 15).z - heel(&before, 15).z).abs() < 0.05);
+    }
+
+    #[test]
+    fn a_hold_offset_fades_over_the_gap_instead_of_snapping_back() {
+        // a point seen drifting 1 cm/frame along x; in contact on frames 0–9 and 30–39
+        let points: Vec<Vector3<f64>> = (0..40).map(|f| Vector3::new(0.01 * f as f64, 0.0, 0.0)).collect();
+        let contact: Vec<bool> = (0..40).map(|f| f < 10 || f >= 30).collect();
+        let d = offsets(&points, &contact, 6);
+        // held: the runs' means (x = 0.045 and 0.345)
+        for f in (0..10).chain(30..40) {
+            let hold = if f < 10 { 0.045 } else { 0.345 };
+            assert!((points[f].x + d[f].x - hold).abs() < 1e-12, "frame {f}");
+        }
+        // the gap's middle (more than 6 frames from either run) follows the point as seen
+        for f in 16..24 {
+            assert!(d[f].norm() < 1e-12, "frame {f}: {}", d[f]);
+        }
+        // no snap: the offset changes by at most its size × the smootherstep's slope 15/8 over
+        // L + 1 = 7 frames (here |offset| ≤ 4.5 cm), where a snap would change it by all of it
+        let bound = 0.045 * 15.0 / 8.0 / 7.0 + 1e-12;
+        for f in 1..40 {
+            assert!((d[f] - d[f - 1]).norm() <= bound, "frame {f}: offset step {:.4} m", (d[f] - d[f - 1]).norm());
+        }
     }
 
     #[test]
