@@ -147,8 +147,8 @@ pub struct GroundSection {
     /// so per-joint noise and smoothing's blur of the foot's stops otherwise stay as sliding
     /// (docs/world_motion.md).
     pub foot_lock: bool,
-    /// σ_h of the lock's contact likelihood (m; default 0.15: the estimate's stance heels and
-    /// toes sit 0–14 cm up, each joint with its own bias).
+    /// σ_h of the lock's contact likelihood (m; default 0.10: the estimate's stance heels and
+    /// toes sit 0–14 cm up, each joint with its own bias; docs/world_motion.md step 7).
     pub foot_lock_sigma_m: f64,
     pub foot_lock_threshold: f64,
     pub foot_lock_switch_cost: f64,
@@ -237,7 +237,7 @@ impl Default for GroundSection {
             smooth: true,
             optimise_root: true,
             foot_lock: true,
-            foot_lock_sigma_m: 0.15,
+            foot_lock_sigma_m: 0.1,
             foot_lock_threshold: 0.5,
             foot_lock_switch_cost: 4.0,
             foot_lock_spread_s: 0.25,
