@@ -108,4 +108,3 @@ mod tests {
         assert!(opt.penetration_mean_mm < 0.5 * raw.penetration_mean_mm && opt.penetration_mean_mm < 5.0, "{raw:?} → {opt:?}");
     }
 }
-
