@@ -1,14 +1,14 @@
 //! Contact foot locking, the world stage's last step: while a heel or toe is in contact it holds
-//! one point, the foot moves rigidly to hold it, and the leg follows by two-bone IK.
+//! one point, and the leg follows by two-bone IK.
 //!
 //! Per point (heel, toe): contact runs are the cheapest contact/free segmentation of the
 //! likelihood w = exp(−d²/2σ_h²)·exp(−v²/2σ_v²) of the foot's lowest point d and the point's
 //! own speed v (`contact_frames`; w, not the softmaxed p, so both feet of a double stance lock).
 //! In a run the point goes to the run's mean position (3D); between runs it keeps the runs'
-//! end offsets, faded over the gap (`offsets`), so it never snaps back. A toe-off holds the toe
-//! and lets the heel rise. The ankle and every joint below it move rigidly (`foot_move`); the
-//! knee is re-placed so thigh and shank keep their lengths, in the plane of hip, old knee and
-//! new ankle (two-bone IK, hip fixed).
+//! end offsets, faded over the gap (`offsets`), so it never snaps back. The ankle is held the
+//! same way while the foot is flat (heel and toe down), so a planted foot keeps one shape; a
+//! toe-off holds the toe and lets the heel rise. The knee is re-placed so thigh and shank keep
+//! their lengths, in the plane of hip, old knee and new ankle (two-bone IK, hip fixed).
 
 use nalgebra::Vector3;
 
@@ -42,7 +42,7 @@ struct Leg {
     hip: usize,
     knee: usize,
     ankle: usize,
-    /// The ankle and every joint below it (moved rigidly with it).
+    /// The ankle and every joint below it (moved with it; heel and toe then go to their own targets).
     foot: Vec<usize>,
     /// Heel and toe, whose mid-point is the foot centre (the heel may sit under the ankle).
     heel: JointSource,
@@ -222,15 +222,6 @@ fn offsets(points: &[Vector3<f64>], contact: &[bool], spread_frames: usize) -> V
     out
 }
 
-/// The foot's rigid move for one frame that best takes heel h and toe t to h' and t':
-/// translation Δ = the mean of their moves, rotation about the heel–toe midpoint c by the turn
-/// that takes t − h onto t' − h'. Returns p ↦ R·(p − c) + c + Δ as (R, c, Δ).
-fn foot_move(h: Vector3<f64>, t: Vector3<f64>, h_to: Vector3<f64>, t_to: Vector3<f64>) -> (nalgebra::UnitQuaternion<f64>, Vector3<f64>, Vector3<f64>) {
-    let delta = ((h_to - h) + (t_to - t)) / 2.0;
-    let turn = nalgebra::UnitQuaternion::rotation_between(&(t - h), &(t_to - h_to)).unwrap_or_else(nalgebra::UnitQuaternion::identity);
-    (turn, (h + t) / 2.0, delta)
-}
-
 /// Locks every foot's contacts in place (world frame, ground at z = 0).
 pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFigures {
     let n = motion.n_frames;
@@ -248,34 +239,33 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
         // the foot is down by its lowest point, each point still by its own speed
         let sole_z: Vec<f64> = heels.iter().zip(&toes).map(|(h, t)| h.z.min(t.z)).collect();
         let spread = (cfg.spread_s * motion.fps).round().max(0.0) as usize;
-        let d = [offsets(&heels, &contact_frames(&heels, &sole_z, motion.fps, cfg), spread), offsets(&toes, &contact_frames(&toes, &sole_z, motion.fps, cfg), spread)];
+        let ankles: Vec<Vector3<f64>> = (0..n).map(|f| motion.position(f, leg.ankle)).collect();
+        let (heel_down, toe_down) = (contact_frames(&heels, &sole_z, motion.fps, cfg), contact_frames(&toes, &sole_z, motion.fps, cfg));
+        // the ankle holds while the foot is flat (heel and toe down): a planted foot keeps its
+        // shape; on a toe-off it follows its seen path about the held toe
+        let flat: Vec<bool> = heel_down.iter().zip(&toe_down).map(|(h, t)| *h && *t).collect();
+        let d = [offsets(&heels, &heel_down, spread), offsets(&toes, &toe_down, spread), offsets(&ankles, &flat, spread)];
         for k in 0..n {
-            if d[0][k].norm() < 1e-9 && d[1][k].norm() < 1e-9 {
+            if d.iter().all(|d| d[k].norm() < 1e-9) {
                 continue;
             }
-            let to = [heels[k] + d[0][k], toes[k] + d[1][k]];
-            let (turn, c, delta) = foot_move(heels[k], toes[k], to[0], to[1]);
             let base = k * nj;
             let (hip, knee, ankle) = (motion.positions[base + leg.hip], motion.positions[base + leg.knee], motion.positions[base + leg.ankle]);
-            let wanted = turn * (ankle - c) + c + delta;
-            if (wanted - ankle).norm() < 1e-9 && turn.angle() < 1e-9 {
-                continue;
-            }
-            // the knee re-placed for the moved ankle; an out-of-reach ankle stops short and the
-            // foot with it
+            let wanted = ankle + d[2][k];
+            // the knee re-placed for the moved ankle; an out-of-reach ankle stops short, and
+            // the foot with it
             let (knee_new, ankle_new) = two_bone(hip, knee, ankle, wanted);
             let short = ankle_new - wanted;
             motion.positions[base + leg.knee] = knee_new;
             for &j in &leg.foot {
-                let p = motion.positions[base + j];
-                motion.positions[base + j] = turn * (p - c) + c + delta + short;
+                motion.positions[base + j] += ankle_new - ankle;
             }
-            // heel and toe end where they go (less what the leg cannot reach): a rigid foot
-            // cannot meet both when its heel–toe distance differs from the holds' (each is its
-            // own bone from the ankle)
-            for (point, j) in [(0, leg.heel_joint), (1, Some(leg.toe))] {
+            // heel and toe go to their own targets, at most `MAX_FOOT_STRETCH_M` past where an
+            // ankle that fell short leaves them
+            let stretch = short * (1.0 - MAX_FOOT_STRETCH_M / short.norm().max(1e-12)).max(0.0);
+            for (point, j, seen) in [(0, leg.heel_joint, heels[k]), (1, Some(leg.toe), toes[k])] {
                 if let Some(j) = j.filter(|j| leg.leaves.contains(j)) {
-                    motion.positions[base + j] = to[point] + short * (1.0 - MAX_FOOT_STRETCH_M / short.norm().max(1e-12)).max(0.0);
+                    motion.positions[base + j] = seen + d[point][k] + stretch;
                 }
             }
             figures.max_shift_m = figures.max_shift_m.max((ankle_new - ankle).xy().norm());
@@ -426,6 +416,31 @@ mod tests {
         for f in 1..40 {
             assert!((d[f] - d[f - 1]).norm() <= bound, "frame {f}: offset step {:.4} m", (d[f] - d[f - 1]).norm());
         }
+    }
+
+    #[test]
+    fn a_flat_planted_foot_keeps_its_ankle_where_the_seen_ankle_drifts() {
+        // heel and toe still, the ankle seen drifting 5 mm/frame forward (a shank seen short
+        // as the knee moves carries it, FACTS §7): the planted foot keeps one shape
+        let mut m = walker(20, 0.0);
+        let nj = m.n_joints();
+        for f in 0..20 {
+            m.positions[f * nj + BodyJoint::LeftAnkle.index()].x += 0.005 * f as f64;
+        }
+        let before = m.clone();
+        lock_feet(&mut m, &SETTINGS);
+        let at = |m: &HumanMotion, f, j| m.canonical_position(f, j).unwrap();
+        for f in 1..20 {
+            for j in [BodyJoint::LeftAnkle, BodyJoint::LeftHeel, BodyJoint::LeftToe] {
+                assert!((at(&m, f, j) - at(&m, f - 1, j)).norm() < 1e-9, "frame {f}: {j:?} moved");
+            }
+            // thigh and shank keep their lengths
+            for (a, b) in [(BodyJoint::LeftHip, BodyJoint::LeftKnee), (BodyJoint::LeftKnee, BodyJoint::LeftAnkle)] {
+                assert!((len(&m, f, a, b) - len(&before, f, a, b)).abs() < 1e-9, "{a:?}–{b:?} changed length");
+            }
+        }
+        // held at the run's mean: the middle of the drift
+        assert!((at(&m, 0, BodyJoint::LeftAnkle).x - at(&before, 0, BodyJoint::LeftAnkle).x - 0.005 * 9.5).abs() < 1e-9);
     }
 
     #[test]

@@ -318,7 +318,12 @@ fn gjk_from(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64,
             simplex.reset(s);
         }
     }
-    match EPA::new().closest_points(pos12, a, b, simplex) {
+    // one EPA per thread, reused: it resets itself per query and keeps its buffers (a new one
+    // per penetrating pair was ~5 % of the retarget loop in allocations)
+    thread_local! {
+        static EPA_SOLVER: std::cell::RefCell<EPA> = std::cell::RefCell::new(EPA::new());
+    }
+    match EPA_SOLVER.with(|e| e.borrow_mut().closest_points(pos12, a, b, simplex)) {
         Some((p1, p2, normal)) => Gjk::Closest { p1, p2, normal },
         None => Gjk::Failed,
     }
