@@ -102,13 +102,19 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, observations: Op
         }
         rows.push(row);
     }
-    println!("mean over {} clips:", rows.len());
-    for (k, (stage, _, _, _, _)) in mimic::recon::STAGES.iter().enumerate() {
-        let mean = |f: &dyn Fn(&mimic::recon::ReconMetrics) -> f64| rows.iter().map(|r| f(&r.stages[k].1)).sum::<f64>() / rows.len().max(1) as f64;
-        println!(
-            "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>6.2}/{:<5.2} {:>8.2}",
-            "", "", stage, mean(&|m| m.w_mpjpe100_mm), mean(&|m| m.wa_mpjpe100_mm), mean(&|m| m.rte_percent), mean(&|m| m.jitter_10m_s3), mean(&|m| m.truth_jitter_10m_s3), mean(&|m| m.foot_sliding_mm_per_frame), mean(&|m| m.truth_foot_sliding_mm_per_frame), mean(&|m| m.penetration_mean_mm)
-        );
+    // the mean, then the median: RTE divides by the path length, so a clip that stays in place
+    // (a bow) reads tens of % and dominates the mean
+    let median = |mut v: Vec<f64>| mimic::body::median(&mut v).unwrap_or(0.0);
+    let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    for (name, summary) in [("mean", &mean as &dyn Fn(Vec<f64>) -> f64), ("median", &median)] {
+        println!("{name} over {} clips:", rows.len());
+        for (k, (stage, _, _, _, _)) in mimic::recon::STAGES.iter().enumerate() {
+            let of = |f: &dyn Fn(&mimic::recon::ReconMetrics) -> f64| summary(rows.iter().map(|r| f(&r.stages[k].1)).collect());
+            println!(
+                "{:<28} {:>6} {:<10} {:>9.1} {:>9.1} {:>7.2} {:>6.1}/{:<6.2} {:>6.2}/{:<5.2} {:>8.2}",
+                "", "", stage, of(&|m| m.w_mpjpe100_mm), of(&|m| m.wa_mpjpe100_mm), of(&|m| m.rte_percent), of(&|m| m.jitter_10m_s3), of(&|m| m.truth_jitter_10m_s3), of(&|m| m.foot_sliding_mm_per_frame), of(&|m| m.truth_foot_sliding_mm_per_frame), of(&|m| m.penetration_mean_mm)
+            );
+        }
     }
     let frames: usize = rows.iter().map(|r| r.frames).sum();
     let secs: f64 = rows.iter().map(|r| r.world_s).sum();
