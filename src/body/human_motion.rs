@@ -207,3 +207,10 @@ pub fn median(v: &mut [f64]) -> Option<f64> {
     let n = v.len();
     Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
 }
+
+/// Smootherstep on [0, 1] (clamped): 0 → 1 with zero first and second derivatives at both ends,
+/// the fade the retargeter's plant offsets and the world stage's foot holds share.
+pub fn smootherstep(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    u * u * u * (u * (6.0 * u - 15.0) + 10.0)
+}

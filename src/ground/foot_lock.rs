@@ -13,7 +13,7 @@
 use nalgebra::Vector3;
 
 use super::contact_likelihood;
-use crate::body::{BodyJoint, HumanMotion, JointSource};
+use crate::body::{BodyJoint, HumanMotion, JointSource, smootherstep};
 
 /// When a foot locks: its contact likelihood's scales and the lock's ramp.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,8 +46,6 @@ struct Leg {
     foot: Vec<usize>,
     /// Heel and toe, whose mid-point is the foot centre (the heel may sit under the ankle).
     heel: JointSource,
-    /// The heel as a joint of the skeleton (`None` when it is derived from the ankle).
-    heel_joint: Option<usize>,
     toe: usize,
     /// Joints of `foot` with no child.
     leaves: Vec<usize>,
@@ -70,7 +68,7 @@ fn leg(motion: &HumanMotion, side: usize) -> Option<Leg> {
     let heel = motion.canonical.get(heel)?;
     // the ankle's subtree: a joint is in it when its parent chain reaches the ankle
     let parents = &motion.skeleton.parents;
-    let foot = (0..motion.n_joints())
+    let foot: Vec<usize> = (0..motion.n_joints())
         .filter(|&j| {
             let mut k = Some(j);
             while let Some(i) = k {
@@ -82,13 +80,8 @@ fn leg(motion: &HumanMotion, side: usize) -> Option<Leg> {
             false
         })
         .collect();
-    let foot: Vec<usize> = foot;
     let leaves = foot.iter().copied().filter(|&j| !parents.contains(&Some(j))).collect();
-    let heel_joint = match heel {
-        JointSource::Joint(h) => Some(h),
-        JointSource::HeelBelowAnkle { .. } => None,
-    };
-    Some(Leg { hip, knee, ankle, foot, heel, heel_joint, toe, leaves })
+    Some(Leg { hip, knee, ankle, foot, heel, toe, leaves })
 }
 
 /// The new knee for `ankle_new` with the hip fixed: thigh and shank lengths kept, the knee in
@@ -168,11 +161,6 @@ fn segment(cost_in: &[f64], cost_out: f64, switch: f64) -> Vec<bool> {
         state = from[t][state as usize];
     }
     path
-}
-
-fn smootherstep(x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    x * x * x * (x * (6.0 * x - 15.0) + 10.0)
 }
 
 /// Per frame, how far a point moves: in a contact run to the run's mean position (its hold);
@@ -263,7 +251,11 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
             // heel and toe go to their own targets, at most `MAX_FOOT_STRETCH_M` past where an
             // ankle that fell short leaves them
             let stretch = short * (1.0 - MAX_FOOT_STRETCH_M / short.norm().max(1e-12)).max(0.0);
-            for (point, j, seen) in [(0, leg.heel_joint, heels[k]), (1, Some(leg.toe), toes[k])] {
+            let heel_joint = match leg.heel {
+                JointSource::Joint(h) => Some(h),
+                JointSource::HeelBelowAnkle { .. } => None, // derived from the ankle: moved with it
+            };
+            for (point, j, seen) in [(0, heel_joint, heels[k]), (1, Some(leg.toe), toes[k])] {
                 if let Some(j) = j.filter(|j| leg.leaves.contains(j)) {
                     motion.positions[base + j] = seen + d[point][k] + stretch;
                 }

@@ -9,6 +9,7 @@
 
 use nalgebra::{Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
 
+use crate::body::smootherstep;
 use crate::config::RetargetSection;
 
 use super::HumanFoot;
@@ -28,12 +29,6 @@ pub struct FootPlan {
     pub clearance_m: Vec<f64>,
     /// Contacts (by first frame) whose plant pivots, and the turn it follows (rad).
     pub pivots: Vec<(usize, f64)>,
-}
-
-/// Smootherstep: 0 → 1 with zero first and second derivatives at both ends.
-fn smootherstep(u: f64) -> f64 {
-    let u = u.clamp(0.0, 1.0);
-    u * u * u * (u * (6.0 * u - 15.0) + 10.0)
 }
 
 /// Heading of a rotation: the yaw of its x axis (rad).
