@@ -28,6 +28,7 @@ use std::cell::RefCell;
 
 use nalgebra::{DMatrix, DVector, Isometry3, UnitQuaternion, Vector3};
 
+use super::step_rows::StepRows;
 use super::tree_cholesky::TreeCholesky;
 use crate::robot::{LinkId, RobotModel};
 
@@ -50,21 +51,15 @@ pub struct IkState {
     pub q: Vec<f64>,
 }
 
-/// A linearised inequality on the solver's step Δ (root linear, root angular, joints): a·Δ ≥ b.
-#[derive(Debug, Clone)]
-pub struct StepConstraint {
-    pub a: DVector<f64>,
-    pub b: f64,
-}
-
 /// Inequality constraints the solver keeps: linearised at each iterate (from the link poses of
 /// that iterate), and their total violation (m) for the line search's merit.
 pub trait StepConstraints {
-    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>);
+    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut StepRows);
     fn violation(&self, poses: &[Isometry3<f64>]) -> f64;
     /// The total violation at a state `moved` (step coordinates) from the last linearisation,
-    /// judging constraints that have moved little since by their rows and the rest exactly.
-    fn violation_near(&self, poses: &[Isometry3<f64>], moved: &DVector<f64>) -> f64;
+    /// judging constraints that have moved little since by their rows (`rows`: what the last
+    /// `linearise` wrote) and the rest exactly.
+    fn violation_near(&self, poses: &[Isometry3<f64>], rows: &StepRows, moved: &DVector<f64>) -> f64;
     /// Whether the last linearisation no longer stands for these poses.
     fn stale(&self, poses: &[Isometry3<f64>]) -> bool;
 }
@@ -220,7 +215,7 @@ struct DualQp<'a> {
     ch: &'a TreeCholesky,
     delta0: &'a DVector<f64>,
     frozen: &'a [bool],
-    linear: &'a [StepConstraint],
+    linear: &'a StepRows,
     rows: Vec<QpRow>,
     b: Vec<f64>,
     /// aᵢ·Δ₀ per row.
@@ -234,7 +229,7 @@ struct DualQp<'a> {
 }
 
 impl<'a> DualQp<'a> {
-    fn new(ch: &'a TreeCholesky, delta0: &'a DVector<f64>, frozen: &'a [bool], linear: &'a [StepConstraint], b: &[f64]) -> Self {
+    fn new(ch: &'a TreeCholesky, delta0: &'a DVector<f64>, frozen: &'a [bool], linear: &'a StepRows, b: &[f64]) -> Self {
         let m = linear.len();
         Self {
             ch,
@@ -243,7 +238,7 @@ impl<'a> DualQp<'a> {
             linear,
             rows: (0..m).map(QpRow::Linear).collect(),
             b: b.to_vec(),
-            a_delta0: linear.iter().map(|r| r.a.dot(delta0)).collect(),
+            a_delta0: (0..m).map(|k| linear.dot(k, delta0)).collect(),
             movable: vec![None; m],
             y: vec![None; m],
         }
@@ -252,7 +247,7 @@ impl<'a> DualQp<'a> {
     /// aᵢ·v for row i.
     fn dot(&self, i: usize, v: &DVector<f64>) -> f64 {
         match self.rows[i] {
-            QpRow::Linear(k) => self.linear[k].a.dot(v),
+            QpRow::Linear(k) => self.linear.dot(k, v),
             QpRow::Limit { column, sign } => sign * v[column],
         }
     }
@@ -272,7 +267,7 @@ impl<'a> DualQp<'a> {
     fn is_movable(&mut self, i: usize) -> bool {
         let (rows, linear, frozen) = (&self.rows, self.linear, self.frozen);
         *self.movable[i].get_or_insert_with(|| match rows[i] {
-            QpRow::Linear(k) => linear[k].a.iter().zip(frozen).filter(|(_, f)| !**f).map(|(x, _)| x * x).sum::<f64>() > 1e-12,
+            QpRow::Linear(k) => linear.a(k).iter().zip(frozen).filter(|(_, f)| !**f).map(|(x, _)| x * x).sum::<f64>() > 1e-12,
             QpRow::Limit { column, .. } => !frozen[column],
         })
     }
@@ -286,7 +281,7 @@ impl<'a> DualQp<'a> {
         // solving with the whole row and zeroing those entries is the same
         let mut yi = DVector::<f64>::zeros(self.delta0.len());
         match self.rows[i] {
-            QpRow::Linear(k) => self.ch.solve_into(self.linear[k].a.as_slice(), yi.as_mut_slice()),
+            QpRow::Linear(k) => self.ch.solve_into(self.linear.a(k), yi.as_mut_slice()),
             QpRow::Limit { column, sign } => {
                 let mut e = vec![0.0; self.delta0.len()];
                 e[column] = sign;
@@ -501,18 +496,18 @@ impl IkSolver {
         let merit = |e: &DVector<f64>, s: &IkState, v: f64| e.norm_squared() + posture_cost(s) + penalty(v);
         let (mut pmax, mut rmax) = evaluate(model, state, tasks, &mut poses, &mut err, Some(&mut jac));
         // the linearised rows about x_ref, and their violation at a state
-        let mut linear: Vec<StepConstraint> = Vec::new();
+        let mut linear = StepRows::new(cols);
         let mut x_ref = state.clone();
         if let Some(c) = constraints {
             c.linearise(model, state, &poses, &mut linear);
         }
         let mut moved_from_ref = DVector::<f64>::zeros(cols);
-        let linear_violation = |linear: &[StepConstraint], x_ref: &IkState, s: &IkState, d: &mut DVector<f64>| -> f64 {
+        let linear_violation = |linear: &StepRows, x_ref: &IkState, s: &IkState, d: &mut DVector<f64>| -> f64 {
             if linear.is_empty() {
                 return 0.0;
             }
             state_difference(s, x_ref, d);
-            linear.iter().map(|r| (r.b - r.a.dot(d)).max(0.0)).sum()
+            linear.violation(0..linear.len(), d)
         };
         let mut violated = linear_violation(&linear, &x_ref, state, &mut moved_from_ref);
         let mut cost = merit(&err, state, violated);
@@ -572,7 +567,7 @@ impl IkSolver {
                 cons_b.clear();
                 if !linear.is_empty() {
                     state_difference(state, &x_ref, &mut moved_from_ref);
-                    cons_b.extend(linear.iter().map(|r| r.b - r.a.dot(&moved_from_ref)));
+                    cons_b.extend((0..linear.len()).map(|k| linear.b(k) - linear.dot(k, &moved_from_ref)));
                 }
                 // JᵀJ (upper triangle) and Jᵀe over each task's columns only: the root and its
                 // own chain, ≤ 16 of the 35
@@ -643,7 +638,7 @@ impl IkSolver {
                         let v = match constraints {
                             Some(c) => {
                                 state_difference(&trial, &x_ref, &mut moved_from_ref);
-                                c.violation_near(&poses, &moved_from_ref)
+                                c.violation_near(&poses, &linear, &moved_from_ref)
                             }
                             None => 0.0,
                         };
@@ -737,7 +732,8 @@ mod tests {
             if held.is_empty() {
                 continue;
             }
-            let mut qp = DualQp::new(&ch, &delta0, &frozen, &[], &[]);
+            let no_rows = StepRows::new(n);
+            let mut qp = DualQp::new(&ch, &delta0, &frozen, &no_rows, &[]);
             for &c in &held {
                 qp.add_limit(c, 1.0, 0.0);
             }

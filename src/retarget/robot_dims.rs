@@ -17,6 +17,9 @@ pub struct RobotDims {
     /// Sole centre in the foot link frame, and the sole points relative to it.
     pub sole_centre: Vector3<f64>,
     pub sole_points: Vec<Vector3<f64>>,
+    /// The sole points on their convex hull: the lowest sole point at any pose is one of them
+    /// (`lowest_sole_z` runs in the solve's inner loop; the rest of the mesh's bottom is inside).
+    pub sole_extremes: Vec<Vector3<f64>>,
     /// Half the hip-centre distance (m).
     pub half_hip_m: f64,
     /// The torso link's origin (the waist pivot) in the pelvis frame, and each shoulder (left,
@@ -40,6 +43,7 @@ impl RobotDims {
         sole.extend(mesh.iter().filter(|v| v.z < mesh_low + 0.005).copied());
         centre.z = sole.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
         let sole_points: Vec<Vector3<f64>> = sole.iter().map(|v| v - centre).collect();
+        let sole_extremes = hull_vertices(&sole_points);
         let hip = at("left_hip_roll_link")?;
         let knee = at("left_knee_link")?;
         let ankle = at("left_ankle_roll_link")?;
@@ -55,6 +59,7 @@ impl RobotDims {
             pelvis_from_hip_centre: -(hip + hip_r) / 2.0,
             sole_centre: centre,
             sole_points,
+            sole_extremes,
             half_hip_m: (hip - hip_r).norm() / 2.0,
             torso_in_pelvis: at("torso_link")?,
             shoulder_in_torso: [shoulder - at("torso_link")?, at("right_shoulder_roll_link")? - at("torso_link")?],
@@ -68,11 +73,52 @@ impl RobotDims {
     pub fn lowest_sole_z(&self, poses: &[Isometry3<f64>], foot_links: &[(usize, f64)]) -> f64 {
         let mut lowest = f64::INFINITY;
         for &(link, mirror) in foot_links {
-            for p in &self.sole_points {
+            for p in &self.sole_extremes {
                 let v = self.sole_centre + p;
                 lowest = lowest.min((poses[link] * nalgebra::Point3::new(v.x, mirror * v.y, v.z)).z);
             }
         }
         lowest
+    }
+}
+
+/// The points of `points` that are vertices of their convex hull (all of them when the hull
+/// cannot be built, e.g. fewer than four points or all in a plane). The originals are kept, not
+/// the hull's copies, so a query over them gives the same numbers as over every point.
+fn hull_vertices(points: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+    let as_parry: Vec<parry3d_f64::math::Vector> = points.iter().map(|p| parry3d_f64::math::Vector::new(p.x, p.y, p.z)).collect();
+    let Ok((vertices, _)) = parry3d_f64::transformation::try_convex_hull(&as_parry) else { return points.to_vec() };
+    let mut kept: Vec<Vector3<f64>> = vertices
+        .iter()
+        .map(|v| {
+            let v = Vector3::new(v.x, v.y, v.z);
+            *points.iter().min_by(|a, b| (*a - v).norm_squared().total_cmp(&(*b - v).norm_squared())).expect("a hull has points")
+        })
+        .collect();
+    kept.sort_by(|a, b| a.iter().zip(b.iter()).map(|(x, y)| x.total_cmp(y)).find(|o| o.is_ne()).unwrap_or(std::cmp::Ordering::Equal));
+    kept.dedup();
+    if kept.len() < 4 { points.to_vec() } else { kept }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn the_lowest_point_at_any_tilt_is_one_of_the_hull_vertices() {
+        // a 2 cm slab of scattered points: the hull's vertices alone give every pose's minimum
+        let points: Vec<Vector3<f64>> = (0..400).map(|i| {
+            let t = i as f64;
+            Vector3::new((t * 0.618).fract() * 0.2 - 0.1, (t * 0.414).fract() * 0.08 - 0.04, (t * 0.732).fract() * 0.02)
+        }).collect();
+        let extremes = hull_vertices(&points);
+        assert!(extremes.len() < points.len() / 2, "{} of {}", extremes.len(), points.len());
+        for k in 0..200 {
+            let a = k as f64 * 0.37;
+            let r = UnitQuaternion::from_euler_angles(0.6 * a.sin(), 0.6 * (1.3 * a).cos(), a);
+            let low = |set: &[Vector3<f64>]| set.iter().map(|p| (r * p).z).fold(f64::INFINITY, f64::min);
+            assert_eq!(low(&extremes), low(&points));
+        }
     }
 }

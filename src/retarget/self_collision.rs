@@ -27,7 +27,8 @@ use nalgebra::{DVector, Isometry3, Point3, Vector3};
 
 use super::collision_proxy::{LinkCapsule, closest_points};
 use super::link_hull::{HullPart, PartContact, WarmStart};
-use super::ik_solver::{IkState, StepConstraint, StepConstraints};
+use super::ik_solver::{IkState, StepConstraints};
+use super::step_rows::StepRows;
 use super::RetargetError;
 use crate::robot::{CollisionMeshes, CollisionShape, LinkId, RobotModel};
 
@@ -117,7 +118,9 @@ struct Record {
     pair: Option<usize>,
     /// Geometry index of link a (the floor link for a floor record).
     a: usize,
-    rows: Vec<StepConstraint>,
+    /// Its rows in the last linearisation's `StepRows` (contiguous: a pair's, or a floor link's
+    /// parts', are written one after another).
+    rows: std::ops::Range<usize>,
     /// b in a's frame (a pair) or the link in the world (floor), at the linearisation.
     pose_then: Isometry3<f64>,
     /// Reach of b's geometry (of the floor link's) from its origin (m).
@@ -602,7 +605,7 @@ impl LinkJacobian {
     }
 
     /// The row nᵀ J(p) (the velocity of world point p along n).
-    fn row_into(&self, p: &Vector3<f64>, n: &Vector3<f64>, sign: f64, out: &mut DVector<f64>) {
+    fn row_into(&self, p: &Vector3<f64>, n: &Vector3<f64>, sign: f64, out: &mut [f64]) {
         let m = (p - self.origin).cross(n);
         for (c, lin, ang) in &self.columns {
             out[*c] += sign * (n.dot(lin) + m.dot(ang));
@@ -612,25 +615,21 @@ impl LinkJacobian {
 
 impl SelfCollisionModel {
     /// A near pair's rows (module doc), or a floor link's.
-    fn rows_of(&self, n: &Near, jacobians: &[Option<LinkJacobian>], poses: &[Isometry3<f64>], cols: usize, corners: &mut Vec<Vector3<f64>>, out: &mut Vec<StepConstraint>) {
+    fn rows_of(&self, n: &Near, jacobians: &[Option<LinkJacobian>], poses: &[Isometry3<f64>], corners: &mut Vec<Vector3<f64>>, out: &mut StepRows) {
         let ja = jacobians[n.a].as_ref().expect("filled above");
         let jb = jacobians[n.b].as_ref().expect("filled above");
         if n.a == n.b {
             // floor: the lowest point's height
-            let mut a = DVector::<f64>::zeros(cols);
-            ja.row_into(&n.contact.point_a, &Vector3::z(), 1.0, &mut a);
-            out.push(StepConstraint { a, b: n.clearance_m - n.contact.gap_m });
+            ja.row_into(&n.contact.point_a, &Vector3::z(), 1.0, out.push(n.clearance_m - n.contact.gap_m));
             return;
         }
         let nab = n.contact.normal_ab;
         // gap = n·(q − p) for p on A, q on B: rows n·(J_B(q) − J_A(p))
-        let row = |p: &Vector3<f64>, q: &Vector3<f64>| {
-            let mut a = DVector::<f64>::zeros(cols);
-            jb.row_into(q, &nab, 1.0, &mut a);
-            ja.row_into(p, &nab, -1.0, &mut a);
-            a
+        let row = |p: &Vector3<f64>, q: &Vector3<f64>, a: &mut [f64]| {
+            jb.row_into(q, &nab, 1.0, a);
+            ja.row_into(p, &nab, -1.0, a);
         };
-        out.push(StepConstraint { a: row(&n.contact.point_a, &n.contact.point_b), b: n.clearance_m - n.contact.gap_m });
+        row(&n.contact.point_a, &n.contact.point_b, out.push(n.clearance_m - n.contact.gap_m));
         let limit = n.clearance_m + self.band_m;
         // corners of A's patch against B's support plane, then of B's against A's
         for (k, toward, on_a) in [(n.a, nab, true), (n.b, -nab, false)] {
@@ -642,7 +641,7 @@ impl SelfCollisionModel {
                 let (p, q) = if on_a { (v, &n.contact.point_b) } else { (&n.contact.point_a, v) };
                 let gap = nab.dot(&(q - p));
                 if gap < limit && gap > n.contact.gap_m + 1e-6 {
-                    out.push(StepConstraint { a: row(p, q), b: n.clearance_m - gap });
+                    row(p, q, out.push(n.clearance_m - gap));
                 }
             }
         }
@@ -653,8 +652,7 @@ impl StepConstraints for SelfCollisionModel {
     /// One row per pair at its witness points, plus one per corner of each side's contact patch
     /// against the other side's support plane (gap_v = n·(q_B − v) for a corner v of A), so a
     /// face turning about its edge is seen; for the floor, the lowest point's height.
-    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>) {
-        let cols = 6 + model.dof();
+    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut StepRows) {
         let mut found = Vec::new();
         self.near_as_reference(poses, self.band_m, |n| found.push(n));
         // each involved link's Jacobian, once
@@ -674,9 +672,9 @@ impl StepConstraints for SelfCollisionModel {
         lin.floor_record.resize(self.links.len(), None);
         for n in &found {
             let start = out.len();
-            self.rows_of(n, &jacobians, poses, cols, &mut corners, out);
+            self.rows_of(n, &jacobians, poses, &mut corners, out);
             // remember this pair's (floor link's) rows and pose for `violation_near`
-            let rows = out[start..].to_vec();
+            let rows = start..out.len();
             let lin = &mut *lin;
             let slot = match n.pair {
                 Some(k) => &mut lin.pair_record[k],
@@ -684,7 +682,8 @@ impl StepConstraints for SelfCollisionModel {
             };
             match *slot {
                 Some(r) => {
-                    lin.records[r].rows.extend(rows);
+                    assert_eq!(lin.records[r].rows.end, rows.start, "a record's rows are written together");
+                    lin.records[r].rows.end = rows.end;
                     lin.records[r].slack_m = lin.records[r].slack_m.min(n.contact.gap_m - n.clearance_m);
                 }
                 None => {
@@ -703,7 +702,7 @@ impl StepConstraints for SelfCollisionModel {
     /// Pairs and floor links that got rows in the last linearisation and have moved less than
     /// `LINEAR_TRUST_M` since count by their rows, Σ max(0, b − a·moved); the rest by hull
     /// queries (the broad phases skip most).
-    fn violation_near(&self, poses: &[Isometry3<f64>], moved: &DVector<f64>) -> f64 {
+    fn violation_near(&self, poses: &[Isometry3<f64>], rows: &StepRows, moved: &DVector<f64>) -> f64 {
         let lin = self.linearisation.borrow();
         let mut v = 0.0;
         // per record: judged by its rows (and their violation added) or not
@@ -713,7 +712,7 @@ impl StepConstraints for SelfCollisionModel {
             .map(|rec| {
                 let near_then = self.moved_since(rec, poses) < LINEAR_TRUST_M;
                 if near_then {
-                    v += rec.rows.iter().map(|row| (row.b - row.a.dot(moved)).max(0.0)).sum::<f64>();
+                    v += rows.violation(rec.rows.clone(), moved);
                 }
                 near_then
             })

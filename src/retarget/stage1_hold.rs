@@ -13,7 +13,8 @@ use std::cell::RefCell;
 
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
 
-use super::ik_solver::{IkState, StepConstraint, StepConstraints};
+use super::ik_solver::{IkState, StepConstraints};
+use super::step_rows::StepRows;
 use crate::robot::{LinkId, RobotModel};
 
 /// One held point: a point on a link kept within `radius_m` of a world point (its task's
@@ -57,11 +58,10 @@ impl<'a> Stage1Hold<'a> {
 }
 
 impl StepConstraints for Stage1Hold<'_> {
-    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut Vec<StepConstraint>) {
+    fn linearise(&self, model: &RobotModel, state: &IkState, poses: &[Isometry3<f64>], out: &mut StepRows) {
         if let Some(c) = self.inner {
             c.linearise(model, state, poses, out);
         }
-        let cols = 6 + model.dof();
         let mut with_row = self.with_row.borrow_mut();
         for (k, (p, d)) in self.offsets(poses).enumerate() {
             with_row[k] = Self::needs_row(p, &d);
@@ -70,9 +70,8 @@ impl StepConstraints for Stage1Hold<'_> {
             }
             let dist = d.norm();
             let n = d / dist;
-            let mut a = DVector::<f64>::zeros(cols);
+            let a = out.push(dist - p.radius_m);
             model.for_each_jacobian_column(poses, &state.world_from_root, p.link, &p.point_in_link, |c, lin, _| a[c] = -(n.x * lin.x + n.y * lin.y + n.z * lin.z));
-            out.push(StepConstraint { a, b: dist - p.radius_m });
         }
     }
 
@@ -80,8 +79,8 @@ impl StepConstraints for Stage1Hold<'_> {
         self.inner.map_or(0.0, |c| c.violation(poses)) + self.hold_violation(poses)
     }
 
-    fn violation_near(&self, poses: &[Isometry3<f64>], moved: &DVector<f64>) -> f64 {
-        self.inner.map_or(0.0, |c| c.violation_near(poses, moved)) + self.hold_violation(poses)
+    fn violation_near(&self, poses: &[Isometry3<f64>], rows: &StepRows, moved: &DVector<f64>) -> f64 {
+        self.inner.map_or(0.0, |c| c.violation_near(poses, rows, moved)) + self.hold_violation(poses)
     }
 
     fn stale(&self, poses: &[Isometry3<f64>]) -> bool {
