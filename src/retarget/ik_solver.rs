@@ -58,8 +58,9 @@ pub trait StepConstraints {
     fn violation(&self, poses: &[Isometry3<f64>]) -> f64;
     /// The total violation at a state `moved` (step coordinates) from the last linearisation,
     /// judging constraints that have moved little since by their rows (`rows`: what the last
-    /// `linearise` wrote) and the rest exactly.
-    fn violation_near(&self, poses: &[Isometry3<f64>], rows: &StepRows, moved: &DVector<f64>) -> f64;
+    /// `linearise` wrote) and the rest exactly. Past `budget_m` the caller's decision is made:
+    /// the sum may then stop early, any value ≥ `budget_m` being as good as the total.
+    fn violation_near(&self, poses: &[Isometry3<f64>], rows: &StepRows, moved: &DVector<f64>, budget_m: f64) -> f64;
     /// Whether the last linearisation no longer stands for these poses.
     fn stale(&self, poses: &[Isometry3<f64>]) -> bool;
 }
@@ -638,7 +639,12 @@ impl IkSolver {
                         let v = match constraints {
                             Some(c) => {
                                 state_difference(&trial, &x_ref, &mut moved_from_ref);
-                                c.violation_near(&poses, &linear, &moved_from_ref)
+                                // a violation at which the trial's merit reaches the current cost
+                                // rejects it whatever the rest adds (with a relative margin
+                                // over rounding)
+                                let base = trial_err.norm_squared() + posture_cost(&trial);
+                                let budget = self.violation_tolerance_m + (cost - base).max(0.0) / self.constraint_penalty * (1.0 + 1e-9) + 1e-15;
+                                c.violation_near(&poses, &linear, &moved_from_ref, budget)
                             }
                             None => 0.0,
                         };

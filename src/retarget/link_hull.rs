@@ -218,6 +218,8 @@ impl SupportMap for WarmClimb<'_> {
 enum Gjk {
     Closest { p1: Vector, p2: Vector, normal: Vector },
     Apart { dir: Vector, lower_m: f64 },
+    /// The shapes overlap and their depth was not asked for.
+    Overlap,
     Failed,
 }
 
@@ -236,7 +238,8 @@ const GJK_TOLERANCE_M: f64 = 1e-6;
 /// With `warm` (the simplex the pair's last query ended on, as points of A in a's frame and of
 /// B in b's), GJK starts from those points placed at this pose: after a small motion they are
 /// next to the answer, and a step or two confirms it. `warm` is set to the simplex it ends on.
-fn gjk(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, dir0: Option<Vector>, warm: &Cell<WarmSimplex>) -> Gjk {
+/// Without `depth`, an overlap ends the query (`Gjk::Overlap`, no EPA).
+fn gjk(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, dir0: Option<Vector>, warm: &Cell<WarmSimplex>, depth: bool) -> Gjk {
     let mut simplex = VoronoiSimplex::new();
     let (points, count) = warm.get();
     if count > 0 {
@@ -257,7 +260,7 @@ fn gjk(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, dir0
         }
         simplex.reset(s0);
     }
-    let result = gjk_from(pos12, a, b, max_dist, &mut simplex, count > 0);
+    let result = gjk_from(pos12, a, b, max_dist, &mut simplex, count > 0, depth);
     let mut keep = ([(Vector::ZERO, Vector::ZERO); 3], 0u8);
     if matches!(result, Gjk::Closest { .. }) && simplex.dimension() < 3 {
         for i in 0..=simplex.dimension() {
@@ -277,7 +280,7 @@ type WarmSimplex = ([(Vector, Vector); 3], u8);
 /// `warm`: the simplex holds kept points, so a support point it refuses (collinear or coplanar
 /// with it: parry's test) may only mean the kept points are not this pose's; GJK then starts
 /// afresh from that support point, once.
-fn gjk_from(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, simplex: &mut VoronoiSimplex, mut warm: bool) -> Gjk {
+fn gjk_from(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64, simplex: &mut VoronoiSimplex, mut warm: bool, depth: bool) -> Gjk {
     let mut lower = f64::NEG_INFINITY;
     let mut best_dir = Vector::X;
     let closest = |simplex: &VoronoiSimplex, normal: Vector| {
@@ -317,6 +320,9 @@ fn gjk_from(pos12: &Pose, a: &dyn SupportMap, b: &dyn SupportMap, max_dist: f64,
             warm = false;
             simplex.reset(s);
         }
+    }
+    if !depth {
+        return Gjk::Overlap;
     }
     // one EPA per thread, reused: it resets itself per query and keeps its buffers (a new one
     // per penetrating pair was ~5 % of the retarget loop in allocations)
@@ -373,6 +379,15 @@ pub struct HullPart {
     shape: PartShape,
     /// Sphere / cylinder data (link frame): (centre a, centre b, radius).
     round: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+}
+
+/// What a part query found: the closest approach (within the distance asked), a lower bound on
+/// the gap (m) when apart by more, or an overlap whose depth was not asked for.
+#[derive(Debug, Clone, Copy)]
+pub enum PartQuery {
+    Near(PartContact),
+    Apart(f64),
+    Overlapping,
 }
 
 /// The closest approach of two parts: points on each (world) and the signed distance.
@@ -454,8 +469,20 @@ impl HullPart {
     /// lower bound on their gap (m; −∞ when GJK gave up).
     /// `warm` holds what the pair's last query found: GJK starts from its separating direction
     /// and the hulls climb from their last support vertices, and it is updated, so a pair
-    /// queried iterate after iterate converges in a step or two.
+    /// queried iterate after iterate converges in a step or two. (The solver calls
+    /// [`query`](Self::query), which can skip an overlap's depth; the tests call this.)
+    #[cfg(test)]
     pub fn contact(&self, world_from_link: &Isometry3<f64>, other: &HullPart, world_from_other: &Isometry3<f64>, within: f64, warm: &WarmStart) -> Result<PartContact, f64> {
+        match self.query(world_from_link, other, world_from_other, within, warm, true) {
+            PartQuery::Near(c) => Ok(c),
+            PartQuery::Apart(lower_m) => Err(lower_m),
+            PartQuery::Overlapping => unreachable!("the depth was asked for"),
+        }
+    }
+
+    /// [`contact`](Self::contact), where without `depth` an overlap is only reported as such
+    /// (its depth by EPA is most of an overlapping query's cost).
+    pub fn query(&self, world_from_link: &Isometry3<f64>, other: &HullPart, world_from_other: &Isometry3<f64>, within: f64, warm: &WarmStart, depth: bool) -> PartQuery {
         let wa = world_from_link * self.link_from_part;
         let wb = world_from_other * other.link_from_part;
         let pos12 = pose(&(wa.inverse() * wb));
@@ -464,7 +491,7 @@ impl HullPart {
         if warm.parts.replace(parts) != parts {
             warm.simplex.set(([(Vector::ZERO, Vector::ZERO); 3], 0));
         }
-        let result = self.shape.with_support(&warm.vertex[0], |sa| other.shape.with_support(&warm.vertex[1], |sb| gjk(&pos12, sa, sb, within, guess.get(), &warm.simplex)));
+        let result = self.shape.with_support(&warm.vertex[0], |sa| other.shape.with_support(&warm.vertex[1], |sb| gjk(&pos12, sa, sb, within, guess.get(), &warm.simplex, depth)));
         let v = |x: Vector| Vector3::new(x.x, x.y, x.z);
         match result {
             Gjk::Closest { p1, p2, normal } => {
@@ -472,13 +499,14 @@ impl HullPart {
                 // both points are in part a's frame
                 let point_a = (wa * nalgebra::Point3::from(v(p1))).coords;
                 let point_b = (wa * nalgebra::Point3::from(v(p2))).coords;
-                Ok(PartContact { point_a, point_b, normal_ab: wa.rotation * v(normal), gap_m: (p2 - p1).dot(normal) })
+                PartQuery::Near(PartContact { point_a, point_b, normal_ab: wa.rotation * v(normal), gap_m: (p2 - p1).dot(normal) })
             }
             Gjk::Apart { dir, lower_m } => {
                 guess.set(Some(dir));
-                Err(lower_m)
+                PartQuery::Apart(lower_m)
             }
-            Gjk::Failed => Err(f64::NEG_INFINITY),
+            Gjk::Overlap => PartQuery::Overlapping,
+            Gjk::Failed => PartQuery::Apart(f64::NEG_INFINITY),
         }
     }
 

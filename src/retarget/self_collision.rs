@@ -26,7 +26,7 @@ use std::cell::Cell;
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
 
 use super::collision_proxy::{LinkCapsule, closest_points};
-use super::link_hull::{HullPart, PartContact, WarmStart};
+use super::link_hull::{HullPart, PartContact, PartQuery, WarmStart};
 use super::ik_solver::{IkState, StepConstraints};
 use super::step_rows::StepRows;
 use super::RetargetError;
@@ -285,7 +285,7 @@ impl SelfCollisionModel {
                     continue;
                 }
                 let warm = WarmStart::default();
-                let clearance_m = match me.hull_contact(i, j, &zero, 2.0 * margin_m, &warm).0.map(|c| c.gap_m) {
+                let clearance_m = match me.hull_contact(i, j, &zero, 2.0 * margin_m, &warm, true).0.map(|c| c.gap_m) {
                     Some(g) if g <= 0.0 => continue,
                     Some(g) => margin_m.min(g / 2.0),
                     None => margin_m,
@@ -308,7 +308,7 @@ impl SelfCollisionModel {
                             rest_k /= steps;
                         }
                         model.forward_kinematics_into(&Isometry3::translation(0.0, 0.0, 1.0), &q, &mut poses)?;
-                        if let Some(c) = me.hull_contact(i, j, &poses, 2.0 * margin_m, &warm).0 {
+                        if let Some(c) = me.hull_contact(i, j, &poses, 2.0 * margin_m, &warm, true).0 {
                             closest = closest.min(c.gap_m);
                         }
                     }
@@ -397,21 +397,27 @@ impl SelfCollisionModel {
 
     /// The closest contact of two links' hull parts, if any is nearer than `within` (no broad phase).
     /// With it, a lower bound on the gap (m): the contact's gap, or the parts' separations.
-    fn hull_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], within: f64, warm: &WarmStart) -> (Option<PartContact>, f64) {
+    /// Without `depth`, two parts found overlapping end the query unmeasured: the contact then
+    /// reads gap 0 at link a's origin (its violation is at least the clearance) and the bound −∞.
+    fn hull_contact(&self, i: usize, j: usize, poses: &[Isometry3<f64>], within: f64, warm: &WarmStart, depth: bool) -> (Option<PartContact>, f64) {
         let (ga, gb) = (&self.links[i], &self.links[j]);
         let (ta, tb) = (&poses[ga.link], &poses[gb.link]);
         let mut best: Option<PartContact> = None;
         let mut bound = f64::INFINITY;
         for pa in &ga.parts {
             for pb in &gb.parts {
-                match pa.contact(ta, pb, tb, within, warm) {
-                    Ok(c) => {
+                match pa.query(ta, pb, tb, within, warm, depth) {
+                    PartQuery::Near(c) => {
                         bound = bound.min(c.gap_m);
                         if c.gap_m < within && best.is_none_or(|b| c.gap_m < b.gap_m) {
                             best = Some(c);
                         }
                     }
-                    Err(apart) => bound = bound.min(apart),
+                    PartQuery::Apart(apart) => bound = bound.min(apart),
+                    PartQuery::Overlapping => {
+                        let at = ta.translation.vector;
+                        return (Some(PartContact { point_a: at, point_b: at, normal_ab: Vector3::z(), gap_m: 0.0 }), f64::NEG_INFINITY);
+                    }
                 }
             }
         }
@@ -422,7 +428,8 @@ impl SelfCollisionModel {
     /// (the caller tests them, inline: most pairs stop there): the motion bound since the last
     /// query, the capsules, then the hulls.
     /// With it, a lower bound on the pair's gap at these poses (m).
-    fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &mut WorldProxies, within: f64) -> (Option<PartContact>, f64) {
+    /// `depth`: as in [`hull_contact`](Self::hull_contact).
+    fn pair_contact(&self, pair: &LinkPair, poses: &[Isometry3<f64>], w: &mut WorldProxies, within: f64, depth: bool) -> (Option<PartContact>, f64) {
         let (i, j) = (pair.a, pair.b);
         let (ga, gb) = (&self.links[i], &self.links[j]);
         let a_from_b = poses[ga.link].inverse() * poses[gb.link];
@@ -446,7 +453,7 @@ impl SelfCollisionModel {
             pair.last.set(Some((caps_gap, a_from_b)));
             return (None, caps_gap);
         }
-        let (best, bound) = self.hull_contact(i, j, poses, within, &pair.warm);
+        let (best, bound) = self.hull_contact(i, j, poses, within, &pair.warm, depth);
         pair.last.set(Some((bound, a_from_b)));
         (best, bound)
     }
@@ -461,7 +468,7 @@ impl SelfCollisionModel {
     /// queries after it (`GapReference`).
     fn near_as_reference(&self, poses: &[Isometry3<f64>], extra: f64, f: impl FnMut(Near)) {
         let mut lower_m = vec![f64::NEG_INFINITY; self.pairs.len()];
-        self.visit_near(poses, extra, |_| true, |_| true, f, Some(&mut lower_m));
+        self.visit_near(poses, extra, |_| true, |_| true, f, Some(&mut lower_m), None);
         let poses = self.links.iter().map(|g| poses[g.link]).collect();
         *self.reference.borrow_mut() = Some(GapReference { poses, lower_m });
     }
@@ -469,12 +476,17 @@ impl SelfCollisionModel {
     /// [`near`](Self::near) over the pairs (by index) and floor links (by geometry index) that
     /// `pair_wanted` and `floor_wanted` accept.
     fn near_where(&self, poses: &[Isometry3<f64>], extra: f64, pair_wanted: impl FnMut(usize) -> bool, floor_wanted: impl FnMut(usize) -> bool, f: impl FnMut(Near)) {
-        self.visit_near(poses, extra, pair_wanted, floor_wanted, f, None)
+        self.visit_near(poses, extra, pair_wanted, floor_wanted, f, None, None)
     }
 
     /// [`near_where`](Self::near_where); with `record`, each visited pair's gap bound at these
     /// poses is written there (for a pair the reference skips: its bound less the motion).
-    fn visit_near(&self, poses: &[Isometry3<f64>], extra: f64, mut pair_wanted: impl FnMut(usize) -> bool, mut floor_wanted: impl FnMut(usize) -> bool, mut f: impl FnMut(Near), mut record: Option<&mut Vec<f64>>) {
+    /// With `budget` (what the caller's sum may still grow by before it stops caring, which `f`
+    /// lowers), the visit ends once it is spent, and an overlap of a pair whose clearance alone
+    /// spends it is reported unmeasured (gap 0: `hull_contact`).
+    #[allow(clippy::too_many_arguments)]
+    fn visit_near(&self, poses: &[Isometry3<f64>], extra: f64, mut pair_wanted: impl FnMut(usize) -> bool, mut floor_wanted: impl FnMut(usize) -> bool, mut f: impl FnMut(Near), mut record: Option<&mut Vec<f64>>, budget: Option<&Cell<f64>>) {
+        let spent = || budget.is_some_and(|b| b.get() <= 0.0);
         let mut w = self.world(poses);
         let reference = self.reference.borrow();
         // each link's motion since the reference (m)
@@ -484,7 +496,7 @@ impl SelfCollisionModel {
         });
         let mut visit = |k: usize| {
             let pair = &self.pairs[k];
-            if !pair_wanted(k) {
+            if !pair_wanted(k) || spent() {
                 return;
             }
             let within = pair.clearance_m + extra;
@@ -503,7 +515,8 @@ impl SelfCollisionModel {
                 }
                 return;
             }
-            let (contact, bound) = self.pair_contact(pair, poses, &mut w, within);
+            let depth = budget.is_none_or(|b| pair.clearance_m < b.get());
+            let (contact, bound) = self.pair_contact(pair, poses, &mut w, within, depth);
             if let Some(r) = record.as_deref_mut() {
                 r[k] = bound;
             }
@@ -518,7 +531,7 @@ impl SelfCollisionModel {
         let swing = self.swing_clearance_m.get();
         let swinging = self.feet.iter().filter(|(_, side)| swing[*side] > 0.0).map(|(k, side)| (*k, swing[*side]));
         for (l, clearance) in self.floor.iter().map(|&l| (l, self.margin_m)).chain(swinging) {
-            if !floor_wanted(l) {
+            if !floor_wanted(l) || spent() {
                 continue;
             }
             let g = &self.links[l];
@@ -702,7 +715,7 @@ impl StepConstraints for SelfCollisionModel {
     /// Pairs and floor links that got rows in the last linearisation and have moved less than
     /// `LINEAR_TRUST_M` since count by their rows, Σ max(0, b − a·moved); the rest by hull
     /// queries (the broad phases skip most).
-    fn violation_near(&self, poses: &[Isometry3<f64>], rows: &StepRows, moved: &DVector<f64>) -> f64 {
+    fn violation_near(&self, poses: &[Isometry3<f64>], rows: &StepRows, moved: &DVector<f64>, budget_m: f64) -> f64 {
         let lin = self.linearisation.borrow();
         let mut v = 0.0;
         // per record: judged by its rows (and their violation added) or not
@@ -718,8 +731,25 @@ impl StepConstraints for SelfCollisionModel {
             })
             .collect();
         let by_rows = |slot: Option<&Option<usize>>| slot.copied().flatten().is_some_and(|r| judged[r]);
+        // the hull queries stop once the sum passes the budget
+        let left = Cell::new(budget_m - v);
+        if left.get() <= 0.0 {
+            return v;
+        }
         let mut exact = 0.0;
-        self.near_where(poses, 0.0, |k| !by_rows(lin.pair_record.get(k)), |l| !by_rows(lin.floor_record.get(l)), |n| exact += (n.clearance_m - n.contact.gap_m).max(0.0));
+        self.visit_near(
+            poses,
+            0.0,
+            |k| !by_rows(lin.pair_record.get(k)),
+            |l| !by_rows(lin.floor_record.get(l)),
+            |n| {
+                let c = (n.clearance_m - n.contact.gap_m).max(0.0);
+                exact += c;
+                left.set(left.get() - c);
+            },
+            None,
+            Some(&left),
+        );
         v + exact
     }
 

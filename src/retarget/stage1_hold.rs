@@ -79,8 +79,9 @@ impl StepConstraints for Stage1Hold<'_> {
         self.inner.map_or(0.0, |c| c.violation(poses)) + self.hold_violation(poses)
     }
 
-    fn violation_near(&self, poses: &[Isometry3<f64>], rows: &StepRows, moved: &DVector<f64>) -> f64 {
-        self.inner.map_or(0.0, |c| c.violation_near(poses, rows, moved)) + self.hold_violation(poses)
+    fn violation_near(&self, poses: &[Isometry3<f64>], rows: &StepRows, moved: &DVector<f64>, budget_m: f64) -> f64 {
+        let hold = self.hold_violation(poses);
+        self.inner.map_or(0.0, |c| c.violation_near(poses, rows, moved, budget_m - hold)) + hold
     }
 
     fn stale(&self, poses: &[Isometry3<f64>]) -> bool {
