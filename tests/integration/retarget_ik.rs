@@ -133,10 +133,10 @@ fn a_held_point_row_is_the_derivative_of_its_distance() {
         // held within τ of a centre 5 mm away, so the point has its row: −n·J Δ ≥ |d| − τ
         let held = p.coords + Vector3::new(0.003, -0.004, 0.0);
         let hold = Stage1Hold::new(None, vec![HeldPoint { link: hand, point_in_link: point, centre_in_world: held, radius_m: tau }]);
-        let mut rows = Vec::new();
+        let mut rows = mimic::retarget::StepRows::new(6 + model.dof());
         hold.linearise(&model, &state, &poses, &mut rows);
         assert_eq!(rows.len(), 1);
-        assert!((rows[0].b - (0.005 - tau)).abs() < 1e-12);
+        assert!((rows.b(0) - (0.005 - tau)).abs() < 1e-12);
         // τ − |d| along each joint by central differences equals a (the row is of τ − |d|)
         let g = |q: &[f64]| {
             let poses = model.forward_kinematics(&root, q).unwrap();
@@ -148,7 +148,7 @@ fn a_held_point_row_is_the_derivative_of_its_distance() {
             qp[k] += h;
             qm[k] -= h;
             let fd = (g(&qp) - g(&qm)) / (2.0 * h);
-            assert!((rows[0].a[6 + k] - fd).abs() < 1e-6, "joint {k}: row {} vs fd {fd}", rows[0].a[6 + k]);
+            assert!((rows.a(0)[6 + k] - fd).abs() < 1e-6, "joint {k}: row {} vs fd {fd}", rows.a(0)[6 + k]);
         }
     }
 }
@@ -180,7 +180,7 @@ fn queries_after_a_linearisation_find_what_fresh_queries_find() {
         // the linearisation keeps its gap bounds; the other model never linearises
         with_reference.prepare(&poses0, 0.2);
         fresh.prepare(&poses0, 0.2);
-        let mut rows = Vec::new();
+        let mut rows = mimic::retarget::StepRows::new(6 + model.dof());
         with_reference.linearise(&model, &IkState { world_from_root: root, q: q0.clone() }, &poses0, &mut rows);
         for step in [0.002, 0.01, 0.05] {
             use rand::Rng;
