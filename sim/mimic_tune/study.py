@@ -34,16 +34,26 @@ def _sampler(name, seed, n_objectives):
     raise ValueError(f"unknown sampler {name!r}; valid: {', '.join(SAMPLERS)}")
 
 
-def _retrying(make, what):
-    """Workers starting together on a new database race to create its tables and the study;
-    the loser of a race sees an integrity or operational error and finds the winner's on retry."""
+def _lost_a_race(error):
+    """Whether an error is a concurrent creator's doing: a duplicate row or lock (integrity,
+    operational), or on PostgreSQL a type or table created meanwhile (`CREATE TYPE
+    studydirection` reports DuplicateObject, a programming error)."""
     import sqlalchemy.exc
 
+    if isinstance(error, (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.OperationalError)):
+        return True
+    return isinstance(error, sqlalchemy.exc.ProgrammingError) and "already exists" in str(error)
+
+
+def _retrying(make, what):
+    """Workers starting together on a new database race to create its tables and the study;
+    the loser of a race sees the winner's objects half made (`_lost_a_race`) and finds them
+    whole on retry."""
     for attempt in range(8):
         try:
             return make()
-        except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.OperationalError):
-            if attempt == 7:
+        except Exception as error:
+            if attempt == 7 or not _lost_a_race(error):
                 raise
             time.sleep(0.25 * (attempt + 1))
     raise RuntimeError(what)

@@ -89,3 +89,35 @@ impl OptunaStudy {
         Python::attach(|py| self.study.bind(py).call_method0("best_numbers").and_then(|r| r.extract()).map_err(study_err("best_numbers")))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use pyo3::prelude::*;
+
+    use crate::project::ProjectPaths;
+
+    #[test]
+    fn a_type_a_concurrent_worker_created_is_retried_and_other_errors_are_not() {
+        // the PostgreSQL race of two workers on a new database: the loser's CREATE TYPE
+        // reports DuplicateObject, which SQLAlchemy wraps as a ProgrammingError
+        let paths = ProjectPaths::discover().expect("project root");
+        Python::attach(|py| {
+            crate::sim::prepare_python(py, &paths).expect("the project's Python");
+            py.run(
+                cr#"
+import sqlalchemy.exc
+from mimic_tune.study import _lost_a_race
+err = lambda kind, sql, msg: kind(sql, {}, Exception(msg))
+assert _lost_a_race(err(sqlalchemy.exc.ProgrammingError, "CREATE TYPE studydirection", 'type "studydirection" already exists'))
+assert _lost_a_race(err(sqlalchemy.exc.ProgrammingError, "CREATE TABLE studies", 'relation "studies" already exists'))
+assert _lost_a_race(err(sqlalchemy.exc.IntegrityError, "INSERT INTO studies", "duplicate key value"))
+assert not _lost_a_race(err(sqlalchemy.exc.ProgrammingError, "SELECT x FROM studies", 'column "x" does not exist'))
+assert not _lost_a_race(ValueError("already exists"))
+"#,
+                None,
+                None,
+            )
+            .expect("the race errors are told apart");
+        });
+    }
+}
