@@ -114,7 +114,7 @@ fn two_bone(hip: Vector3<f64>, knee: Vector3<f64>, ankle: Vector3<f64>, ankle_ne
 /// A point's contact frames. The contact likelihood w of the foot's sole height and the
 /// point's own speed (central difference over ±`SPEED_SPAN` frames: a slow bias's
 /// frame-to-frame wobble averages out) segments the frames into contact and free by the
-/// cheapest two-state path (Viterbi): a frame costs −ln w in contact and −ln `threshold` free,
+/// cheapest two-state path (Viterbi): a frame costs `contact_cost` more in contact than free,
 /// each change of state costs `switch_cost` nats, so one noisy frame neither starts nor breaks
 /// a contact.
 fn contact_frames(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootLockSettings) -> Vec<bool> {
@@ -123,10 +123,31 @@ fn contact_frames(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootL
         .map(|f| {
             let (a, b) = (f.saturating_sub(SPEED_SPAN), (f + SPEED_SPAN).min(n - 1));
             let speed = if b > a { (points[b] - points[a]).norm() * fps / (b - a) as f64 } else { 0.0 };
-            -contact_likelihood(sole_z[f].max(0.0), speed, cfg.sigma_h_m, cfg.sigma_v_m_per_s).max(1e-300).ln()
+            contact_cost(contact_likelihood(sole_z[f].max(0.0), speed, cfg.sigma_h_m, cfg.sigma_v_m_per_s), cfg.threshold)
         })
         .collect();
-    segment(&cost_in, -cfg.threshold.clamp(1e-9, 1.0).ln(), cfg.switch_cost)
+    segment(&cost_in, 0.0, cfg.switch_cost)
+}
+
+/// The likelihood above which a frame's evidence stops growing (its odds 49:1): a 4-nat switch
+/// cost then still needs three firm frames to start a contact and break it again.
+const FIRM_LIKELIHOOD: f64 = 0.98;
+
+/// What a frame with contact likelihood w costs in contact over free (nats; < 0 favours
+/// contact), 0 at the threshold t. Below t the log-ratio −ln(w/t); above it the log-odds
+/// −ln[w/(1 − w) · (1 − t)/t]. The two sides differ because the estimate errs one way: its
+/// errors make a planted foot look higher or faster (w low), rarely a swinging one low and
+/// still, so a firm frame is strong evidence of contact (a sprint's 3–6-frame stance pays for
+/// its two switches) and a doubtful one weak evidence against (a standing foot seen floating
+/// for a few frames keeps its contact).
+fn contact_cost(w: f64, threshold: f64) -> f64 {
+    let t = threshold.clamp(1e-9, FIRM_LIKELIHOOD);
+    if w < t {
+        -(w.max(1e-300) / t).ln()
+    } else {
+        let w = w.min(FIRM_LIKELIHOOD);
+        -(w / (1.0 - w) * (1.0 - t) / t).ln()
+    }
 }
 
 /// How far heel and toe may still go to their holds past an ankle the leg cannot reach (m).
@@ -340,6 +361,32 @@ mod tests {
                 assert_eq!(m.position(f, j), before.position(f, j));
             }
         }
+    }
+
+    #[test]
+    fn firm_evidence_starts_a_short_contact_and_doubtful_evidence_does_not_break_a_long_one() {
+        let t = 0.5;
+        // a 4-frame stance seen firmly (w 0.97: ln 32.3 = 3.48 nats a frame, 13.9 > the two
+        // switches' 8) amid a swing (w 0.01)
+        let mut w = vec![0.01; 12];
+        for x in &mut w[4..8] {
+            *x = 0.97;
+        }
+        let path = segment(&w.iter().map(|&w| contact_cost(w, t)).collect::<Vec<_>>(), 0.0, 4.0);
+        assert_eq!(path, (0..12).map(|f| (4..8).contains(&f)).collect::<Vec<_>>());
+        // the same stance under a constant free cost −ln t: at most ln 2 a frame (2.8 < 8), no contact
+        let old: Vec<f64> = w.iter().map(|&w| -(w / t).ln()).collect();
+        assert!(segment(&old, 0.0, 4.0).iter().all(|c| !*c));
+        // a standing foot seen floating for 5 frames (w 0.2: ln 2.5 = 0.92 a frame, 4.6 < 8)
+        let mut w = vec![0.9; 20];
+        for x in &mut w[8..13] {
+            *x = 0.2;
+        }
+        let path = segment(&w.iter().map(|&w| contact_cost(w, t)).collect::<Vec<_>>(), 0.0, 4.0);
+        assert!(path.iter().all(|c| *c), "{path:?}");
+        // the cost is continuous at the threshold and grows no further past the firm likelihood
+        assert!(contact_cost(t - 1e-12, t).abs() < 1e-9 && contact_cost(t + 1e-12, t).abs() < 1e-9);
+        assert_eq!(contact_cost(0.99, t), contact_cost(FIRM_LIKELIHOOD, t));
     }
 
     #[test]
