@@ -25,13 +25,18 @@ fn main() {
     for clip in &clips {
         let MotionInput::Mocap(human) = read_input(&[shared.join(clip)], &config.input).unwrap() else { panic!() };
         let mut loops = Vec::new();
+        // the loop without its first frame (solved three times from the standing pose: the
+        // issue's speed line may leave it out)
+        let mut after_first = Vec::new();
         let mut last = None;
         for _ in 0..repeats {
             let out = mimic::retarget::run(&human, &robot, &model, &config.retarget).unwrap();
             loops.push(out.stats.per_frame_loop_s);
+            after_first.push(out.stats.per_frame_loop_s - out.stats.first_frame_s);
             last = Some(out);
         }
         loops.sort_by(f64::total_cmp);
+        after_first.sort_by(f64::total_cmp);
         let out = last.unwrap();
         let n = out.stats.frames;
         // baseline: FK + 14 point Jacobians per frame at the retargeted poses
@@ -50,8 +55,9 @@ fn main() {
         std::hint::black_box(sink);
         let loop_s = loops[loops.len() / 2];
         println!(
-            "{clip}: {n} frames, loop {:.0} frames/s (median of {repeats}; {:.1} IK iterations/frame), setup {:.3} s once; baseline one linearisation/frame {:.0} frames/s; retargeting costs {:.0}× the baseline",
+            "{clip}: {n} frames, loop {:.0} frames/s, {:.0} after the first frame (medians of {repeats}; {:.1} IK iterations/frame), setup {:.3} s once; baseline one linearisation/frame {:.0} frames/s; retargeting costs {:.0}× the baseline",
             n as f64 / loop_s,
+            (n - 1) as f64 / after_first[after_first.len() / 2],
             out.stats.mean_iterations,
             out.stats.setup_s,
             n as f64 / base,
