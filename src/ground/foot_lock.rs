@@ -254,6 +254,10 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
         // shape; on a toe-off it follows its seen path about the held toe
         let flat: Vec<bool> = heel_down.iter().zip(&toe_down).map(|(h, t)| *h && *t).collect();
         let d = [offsets(&heels, &heel_down, spread), offsets(&toes, &toe_down, spread), offsets(&ankles, &flat, spread)];
+        let heel_joint = match leg.heel {
+            JointSource::Joint(h) => Some(h),
+            JointSource::HeelBelowAnkle { .. } => None, // derived from the ankle: moved with it
+        };
         for k in 0..n {
             if d.iter().all(|d| d[k].norm() < 1e-9) {
                 continue;
@@ -272,10 +276,6 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
             // heel and toe go to their own targets, at most `MAX_FOOT_STRETCH_M` past where an
             // ankle that fell short leaves them
             let stretch = short * (1.0 - MAX_FOOT_STRETCH_M / short.norm().max(1e-12)).max(0.0);
-            let heel_joint = match leg.heel {
-                JointSource::Joint(h) => Some(h),
-                JointSource::HeelBelowAnkle { .. } => None, // derived from the ankle: moved with it
-            };
             for (point, j, seen) in [(0, heel_joint, heels[k]), (1, Some(leg.toe), toes[k])] {
                 if let Some(j) = j.filter(|j| leg.leaves.contains(j)) {
                     motion.positions[base + j] = seen + d[point][k] + stretch;

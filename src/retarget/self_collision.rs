@@ -84,9 +84,6 @@ pub struct SelfCollisionModel {
     band_m: f64,
     /// When set (by `prepare`), the pairs the queries look at.
     prepared: std::cell::RefCell<Option<Prepared>>,
-    /// Per pair, its links (geometry indices) and radii + clearance (m): what `prepare` reads,
-    /// packed apart from the pairs' query state so its sweep over every pair stays in cache.
-    spheres: Vec<(u32, u32, f64)>,
     /// The rows of the last `linearise`, for `violation_near`.
     linearisation: std::cell::RefCell<Linearisation>,
     /// Gap bounds at the last `linearise` (fresh for the pairs it queried, carried less their
@@ -276,7 +273,6 @@ impl SelfCollisionModel {
             margin_m,
             band_m,
             prepared: Default::default(),
-            spheres: Vec::new(),
             linearisation: Default::default(),
             reference: Default::default(),
         };
@@ -330,7 +326,6 @@ impl SelfCollisionModel {
                 me.pairs.push(LinkPair { a, b, radii_m, clearance_m, warm: WarmStart::default(), last: Cell::new(None) });
             }
         }
-        me.spheres = me.pairs.iter().map(|p| (p.a as u32, p.b as u32, p.radii_m + p.clearance_m)).collect();
         Ok(me)
     }
 
@@ -352,9 +347,9 @@ impl SelfCollisionModel {
         // on a test whose outcome is close to random from pair to pair)
         let mut pairs = vec![0usize; self.pairs.len()];
         let mut kept = 0;
-        for (k, &(a, b, radii_clearance_m)) in self.spheres.iter().enumerate() {
+        for (k, p) in self.pairs.iter().enumerate() {
             pairs[kept] = k;
-            kept += usize::from(spheres_within(&centres[a as usize], &centres[b as usize], radii_clearance_m + self.band_m + reach_m));
+            kept += usize::from(spheres_within(&centres[p.a], &centres[p.b], p.radii_m + p.clearance_m + self.band_m + reach_m));
         }
         pairs.truncate(kept);
         *self.prepared.borrow_mut() = Some(Prepared { pairs, centres, reach_m });

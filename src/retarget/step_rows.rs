@@ -32,11 +32,6 @@ impl StepRows {
         self.b.is_empty()
     }
 
-    /// Row width (the step's columns).
-    pub fn cols(&self) -> usize {
-        self.cols
-    }
-
     /// Appends the row a·Δ ≥ b with a = 0 and returns a to be filled.
     pub fn push(&mut self, b: f64) -> &mut [f64] {
         let start = self.a.len();
