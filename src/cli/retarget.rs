@@ -96,6 +96,7 @@ fn retarget_one(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, robot: &Robo
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let csv = dir.join("g1_motion.csv");
     write_robot_csv(&csv, &out.motion, &robot.joints, layout)?;
+    mimic::io::write_human_world(&dir.join("human_world.npz"), human, contacts)?;
     let stats_path = dir.join("retarget.json");
     let tmp = dir.join(".retarget.json.partial");
     std::fs::write(&tmp, serde_json::to_string_pretty(&out.stats)? + "\n").and_then(|_| std::fs::rename(&tmp, &stats_path))?;

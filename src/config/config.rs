@@ -42,24 +42,32 @@ pub struct ReconSection {
     /// Camera distance from the mean pelvis, across the travel (m; default 4) and height (m; 1.4).
     pub camera_distance_m: f64,
     pub camera_height_m: f64,
-    /// Slow per-joint bias across the ray (m; trunk 0.030, legs 0.036, arms 0.055: FACTS §7's
-    /// slow RMS), its time scale (s; 0.4) and its factor along depth (2).
+    /// Slow displacement of each bone's end across the ray, turning the bone (m per bone; trunk
+    /// 0.010, legs 0.012, arms 0.022), its time scale (s; 0.4) and its factor along depth (2).
+    /// Errors add up down the chain: these per-bone sizes give FACTS §7's per-joint slow RMS
+    /// (trunk 30, legs 36, arms 51–58 mm), as `mimic bench recon`'s profile line shows.
     pub trunk_bias_m: f64,
     pub leg_bias_m: f64,
     pub arm_bias_m: f64,
     pub bias_time_s: f64,
     pub depth_factor: f64,
-    /// White jitter per joint (m; trunk 0.015, legs 0.025, arms 0.035: FACTS §7's white RMS).
+    /// Fast displacement per bone (m; trunk 0.005, legs 0.0075, arms 0.013) and its time scale
+    /// (s; 0.07): FACTS §7's white RMS (measured at 10 fps) and a raw jitter 5–10× the truth's at
+    /// 30 fps (3DB on every frame of a video is not white from frame to frame).
     pub trunk_jitter_m: f64,
     pub leg_jitter_m: f64,
     pub arm_jitter_m: f64,
-    /// Root depth: slow drift (fraction of distance; 0.02 over 1 s) plus white (0.008).
+    pub fast_time_s: f64,
+    /// Root depth: slow drift (fraction of distance; 0.02 over 1 s) plus a fast part (0.008, FACTS
+    /// §7's white at 10 fps, over `fast_time_s`).
     pub depth_drift_sigma: f64,
     pub depth_drift_time_s: f64,
     pub depth_white_sigma: f64,
-    /// Shared bone-scale wobble (fraction; 0.015 over 0.5 s: two thirds of 3DB's 1.6–3 % CV).
+    /// Shared bone-scale wobble (fraction; 0.015 over 0.5 s: two thirds of 3DB's 1.6–3 % CV) and
+    /// each left/right pair of bones' own (fraction; 0.01, the same time scale).
     pub scale_sigma: f64,
     pub scale_time_s: f64,
+    pub bone_length_sigma: f64,
     /// Shank length lost (fraction; 0.13: 3DB's shanks came out 13 % short).
     pub shank_shortening: f64,
     /// Frames with one elbow or wrist 150–250 mm off (fraction; 0.02).
@@ -71,19 +79,21 @@ impl Default for ReconSection {
         Self {
             camera_distance_m: 4.0,
             camera_height_m: 1.4,
-            trunk_bias_m: 0.030,
-            leg_bias_m: 0.036,
-            arm_bias_m: 0.055,
+            trunk_bias_m: 0.010,
+            leg_bias_m: 0.012,
+            arm_bias_m: 0.022,
             bias_time_s: 0.4,
             depth_factor: 2.0,
-            trunk_jitter_m: 0.015,
-            leg_jitter_m: 0.025,
-            arm_jitter_m: 0.035,
+            trunk_jitter_m: 0.005,
+            leg_jitter_m: 0.0075,
+            arm_jitter_m: 0.013,
+            fast_time_s: 0.07,
             depth_drift_sigma: 0.02,
             depth_drift_time_s: 1.0,
             depth_white_sigma: 0.008,
             scale_sigma: 0.015,
             scale_time_s: 0.5,
+            bone_length_sigma: 0.01,
             shank_shortening: 0.13,
             outlier_rate: 0.02,
         }

@@ -4,6 +4,7 @@ pub mod asf_amc;
 pub mod bvh;
 pub mod g1_csv;
 pub mod holosoma;
+mod human_world;
 mod io_error;
 mod length_unit;
 mod motion_input;
@@ -13,6 +14,7 @@ pub mod torch_tensor;
 pub mod video;
 mod video_writer;
 
+pub use human_world::write_human_world;
 pub use io_error::IoError;
 pub use length_unit::LengthUnit;
 pub use motion_input::{KINDS, MotionInput, read_input};

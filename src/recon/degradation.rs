@@ -1,6 +1,7 @@
 //! Synthetic per-frame camera observations from world mocap, degraded the way real 3DB output
-//! errs (FACTS §7): a shank 13 % short, a shared bone-scale wobble, a slow per-joint bias twice
-//! as large along depth, white jitter, a slowly drifting root depth, isolated arm outliers.
+//! errs (FACTS §7), in pose space: a shank 13 % short, a shared bone-scale wobble, each bone
+//! turned by a slow error twice as large along depth and a fast one (rigid parts as one), a
+//! slowly drifting root depth, isolated arm outliers. degradation_profile.rs measures the result.
 //! Seeded: the same seed gives the same observations.
 
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
@@ -42,75 +43,147 @@ impl VirtualCamera {
     }
 }
 
-/// A discrete Ornstein–Uhlenbeck process: x ← a·x + √(1 − a²)·σ·n, a = e^(−dt/τ) (stationary σ).
+/// A smooth random process of stationary σ: white noise through three first-order low passes,
+/// each of time constant τ/2. Smooth, unlike a plain Ornstein–Uhlenbeck process, whose increments
+/// are white: 3DB's slow bias is a smooth drift, and an OU bias alone made the raw jitter 15× the
+/// truth's.
 struct Slow {
     a: f64,
-    sigma: f64,
-    x: f64,
+    gain: f64,
+    x: [f64; 3],
 }
 
 impl Slow {
     fn new(dt_s: f64, tau_s: f64, sigma: f64, rng: &mut StdRng) -> Self {
-        let n: f64 = StandardNormal.sample(rng);
-        Self { a: (-dt_s / tau_s.max(1e-9)).exp(), sigma, x: sigma * n }
+        let a = (-dt_s / (0.5 * tau_s).max(1e-9)).exp();
+        // the unit-input cascade's stationary variance from its impulse response
+        let mut h = [1.0 - a, 0.0, 0.0];
+        let mut var = 0.0;
+        let steps = ((20.0 * tau_s / dt_s).ceil() as usize).clamp(10, 100_000);
+        for _ in 0..steps {
+            var += h[2] * h[2];
+            h = [a * h[0], a * h[1] + (1.0 - a) * h[0], a * h[2] + (1.0 - a) * h[1]];
+        }
+        let mut slow = Self { a, gain: sigma / var.sqrt().max(1e-300), x: [0.0; 3] };
+        // start in the stationary state
+        for _ in 0..steps.min(2000) {
+            slow.step(rng);
+        }
+        slow
     }
 
     fn step(&mut self, rng: &mut StdRng) -> f64 {
         let n: f64 = StandardNormal.sample(rng);
-        self.x = self.a * self.x + (1.0 - self.a * self.a).sqrt() * self.sigma * n;
-        self.x
+        let a = self.a;
+        self.x[2] = a * self.x[2] + (1.0 - a) * self.x[1];
+        self.x[1] = a * self.x[1] + (1.0 - a) * self.x[0];
+        self.x[0] = a * self.x[0] + (1.0 - a) * n;
+        self.gain * self.x[2]
     }
 }
 
-/// Per-joint error size (m): slow bias across the ray and white jitter, by body part.
-fn joint_sigmas(j: BodyJoint, cfg: &ReconSection) -> (f64, f64) {
-    use BodyJoint::*;
-    match j {
-        LeftShoulder | RightShoulder | LeftElbow | RightElbow | LeftWrist | RightWrist => (cfg.arm_bias_m, cfg.arm_jitter_m),
-        LeftHip | RightHip | LeftKnee | RightKnee | LeftAnkle | RightAnkle | LeftHeel | RightHeel | LeftToe | RightToe => (cfg.leg_bias_m, cfg.leg_jitter_m),
+/// Per-bone error size (m): the slow displacement across the ray and the fast one, by body part.
+fn bone_sigmas(j: BodyJoint, cfg: &ReconSection) -> (f64, f64) {
+    match super::degradation_profile::part(j) {
+        2 => (cfg.arm_bias_m, cfg.arm_jitter_m),
+        1 => (cfg.leg_bias_m, cfg.leg_jitter_m),
         _ => (cfg.trunk_bias_m, cfg.trunk_jitter_m),
     }
 }
 
-/// The motion's canonical joints seen by `camera`, degraded; one track (id 1).
+/// The bones of these joints' children move as one rigid body (the pelvis, the thorax, each
+/// foot): they share one error rotation, so a hip never drifts from the other hip.
+const RIGID_PARENTS: [BodyJoint; 4] = [BodyJoint::Pelvis, BodyJoint::Chest, BodyJoint::LeftAnkle, BodyJoint::RightAnkle];
+
+/// The joint on the other side (itself on the midline): left and right bones keep equal lengths.
+fn mirror(j: BodyJoint) -> BodyJoint {
+    let name = j.name();
+    let other = if let Some(r) = name.strip_prefix("left_") { format!("right_{r}") } else if let Some(l) = name.strip_prefix("right_") { format!("left_{l}") } else { name.to_string() };
+    BodyJoint::ALL.into_iter().find(|b| b.name() == other).unwrap_or(j)
+}
+
+/// R minimising Σ|R·a_k − b_k|² (Kabsch, proper rotation).
+fn kabsch(pairs: &[(Vector3<f64>, Vector3<f64>)]) -> nalgebra::Matrix3<f64> {
+    let h: nalgebra::Matrix3<f64> = pairs.iter().map(|(a, b)| b * a.transpose()).sum();
+    let svd = h.svd(true, true);
+    let (u, v_t) = (svd.u.expect("u"), svd.v_t.expect("v_t"));
+    let d = (u * v_t).determinant().signum();
+    u * nalgebra::Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * v_t
+}
+
+/// One slow and one fast displacement process per camera axis (the slow one twice as large along depth).
+struct Displacement {
+    slow: [Slow; 3],
+    fast: [Slow; 3],
+}
+
+impl Displacement {
+    fn new(dt: f64, (slow, fast): (f64, f64), cfg: &ReconSection, rng: &mut StdRng) -> Self {
+        let depth = [1.0, 1.0, cfg.depth_factor];
+        Self { slow: depth.map(|k| Slow::new(dt, cfg.bias_time_s, k * slow, rng)), fast: [0; 3].map(|_| Slow::new(dt, cfg.fast_time_s, fast, rng)) }
+    }
+
+    fn step(&mut self, rng: &mut StdRng) -> Vector3<f64> {
+        Vector3::from_fn(|i, _| self.slow[i].step(rng) + self.fast[i].step(rng))
+    }
+}
+
+/// The motion's canonical joints seen by `camera`, degraded in pose space the way 3DB errs (a
+/// body model's output: bones keep their lengths up to a small wobble, rigid parts stay rigid):
+/// each bone turned toward a slowly and a quickly varying displacement of its end, the rigid
+/// parts by the one rotation that best fits their bones' turns, the skeleton rebuilt from the
+/// root; then the root depth drift and the arm outliers. One track (id 1).
 pub fn observe(motion: &HumanMotion, camera: &VirtualCamera, cfg: &ReconSection, seed: u64) -> Observations {
     let mut rng = StdRng::seed_from_u64(seed);
     let dt = 1.0 / motion.fps;
     let joints = BodyJoint::ALL;
-    // per joint and camera axis a slow bias (depth = camera z, twice as large)
-    let mut bias: Vec<[Slow; 3]> = joints
-        .iter()
-        .map(|j| {
-            let (s, _) = joint_sigmas(*j, cfg);
-            [Slow::new(dt, cfg.bias_time_s, s, &mut rng), Slow::new(dt, cfg.bias_time_s, s, &mut rng), Slow::new(dt, cfg.bias_time_s, cfg.depth_factor * s, &mut rng)]
-        })
-        .collect();
+    // per bone (by its end joint; the root's is the root's own error) a displacement process
+    let mut displacement: Vec<Displacement> = joints.iter().map(|j| Displacement::new(dt, bone_sigmas(*j, cfg), cfg, &mut rng)).collect();
+    // per left/right pair of bones one length wobble
+    let mut length: Vec<Slow> = joints.iter().map(|_| Slow::new(dt, cfg.scale_time_s, cfg.bone_length_sigma, &mut rng)).collect();
     let mut scale = Slow::new(dt, cfg.scale_time_s, cfg.scale_sigma, &mut rng);
     let mut depth = Slow::new(dt, cfg.depth_drift_time_s, cfg.depth_drift_sigma, &mut rng);
+    let mut depth_fast = Slow::new(dt, cfg.fast_time_s, cfg.depth_white_sigma, &mut rng);
     let k = camera.intrinsics;
     let frames = (0..motion.n_frames)
         .map(|f| {
             let world: Vec<Vector3<f64>> = joints.iter().map(|j| motion.canonical_position(f, *j).expect("canonical joints present")).collect();
-            let mut cam: Vec<Vector3<f64>> = world.iter().map(|p| (camera.camera_from_world * Point3::from(*p)).coords).collect();
+            let mut truth: Vec<Vector3<f64>> = world.iter().map(|p| (camera.camera_from_world * Point3::from(*p)).coords).collect();
             // pose error: the shank short, the foot carried with the ankle
             for (knee, ankle, heel, toe) in [
                 (BodyJoint::LeftKnee, BodyJoint::LeftAnkle, BodyJoint::LeftHeel, BodyJoint::LeftToe),
                 (BodyJoint::RightKnee, BodyJoint::RightAnkle, BodyJoint::RightHeel, BodyJoint::RightToe),
             ] {
-                let shift = (cam[knee.index()] - cam[ankle.index()]) * cfg.shank_shortening;
+                let shift = (truth[knee.index()] - truth[ankle.index()]) * cfg.shank_shortening;
                 for j in [ankle, heel, toe] {
-                    cam[j.index()] += shift;
+                    truth[j.index()] += shift;
                 }
             }
-            let pelvis = cam[BodyJoint::Pelvis.index()];
+            let d: Vec<Vector3<f64>> = displacement.iter_mut().map(|p| p.step(&mut rng)).collect();
+            let wobble: Vec<f64> = length.iter_mut().map(|l| l.step(&mut rng)).collect();
             let s = 1.0 + scale.step(&mut rng);
-            let white_depth: f64 = StandardNormal.sample(&mut rng);
-            let e = depth.step(&mut rng) + cfg.depth_white_sigma * white_depth;
-            for (i, p) in cam.iter_mut().enumerate() {
-                let (_, white) = joint_sigmas(joints[i], cfg);
-                let n = Vector3::new(StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng)) * white;
-                let b = Vector3::new(bias[i][0].step(&mut rng), bias[i][1].step(&mut rng), bias[i][2].step(&mut rng));
-                *p = pelvis + (*p - pelvis) * s + b + n + pelvis * e;
+            // each bone turned toward its displaced end, its length kept
+            let bone = |j: BodyJoint| truth[j.index()] - truth[j.parent().expect("not the root").index()];
+            let mut turned: Vec<Vector3<f64>> = joints.iter().map(|j| if j.parent().is_some() { (bone(*j) + d[j.index()]).try_normalize(1e-12).map_or(bone(*j), |u| u * bone(*j).norm()) } else { Vector3::zeros() }).collect();
+            for g in RIGID_PARENTS {
+                let children: Vec<BodyJoint> = joints.into_iter().filter(|j| j.parent() == Some(g)).collect();
+                let r = kabsch(&children.iter().map(|c| (bone(*c), turned[c.index()])).collect::<Vec<_>>());
+                for c in children {
+                    turned[c.index()] = r * bone(c);
+                }
+            }
+            // the skeleton rebuilt from the root (ALL is parent-first)
+            let root = BodyJoint::Pelvis.index();
+            let mut cam = vec![Vector3::zeros(); joints.len()];
+            cam[root] = truth[root] + d[root];
+            for j in joints.into_iter().filter(|j| j.parent().is_some()) {
+                let pair = j.index().min(mirror(j).index());
+                cam[j.index()] = cam[j.parent().expect("checked").index()] + turned[j.index()] * s * (1.0 + wobble[pair]);
+            }
+            let e = depth.step(&mut rng) + depth_fast.step(&mut rng);
+            let pelvis = cam[root];
+            for p in cam.iter_mut() {
+                *p += pelvis * e;
             }
             if rng.random::<f64>() < cfg.outlier_rate {
                 let arm = [BodyJoint::LeftElbow, BodyJoint::RightElbow, BodyJoint::LeftWrist, BodyJoint::RightWrist][rng.random_range(0..4)];

@@ -3,9 +3,11 @@
 //! the mocap (`world_metrics.rs`) per ablation stage (`recon_bench.rs`).
 
 mod degradation;
+mod degradation_profile;
 mod recon_bench;
 mod world_metrics;
 
 pub use degradation::{VirtualCamera, observe};
+pub use degradation_profile::{DegradationProfile, profile};
 pub use recon_bench::{ReconRow, STAGES, run};
 pub use world_metrics::{ReconMetrics, measure, rigid_align};

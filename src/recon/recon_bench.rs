@@ -80,6 +80,7 @@ mod tests {
             depth_drift_sigma: 0.0,
             depth_white_sigma: 0.0,
             scale_sigma: 0.0,
+            bone_length_sigma: 0.0,
             shank_shortening: 0.0,
             outlier_rate: 0.0,
             ..ReconSection::default()
@@ -106,5 +107,26 @@ mod tests {
         let (raw, opt) = (&a.stages[0].1, &a.stages.last().expect("stages").1);
         assert!(raw.wa_mpjpe100_mm > 20.0 && raw.jitter_10m_s3 > 5.0 * raw.truth_jitter_10m_s3, "{raw:?}");
         assert!(opt.penetration_mean_mm < 0.5 * raw.penetration_mean_mm && opt.penetration_mean_mm < 5.0, "{raw:?} → {opt:?}");
+    }
+
+    #[test]
+    fn the_degradation_keeps_rigid_parts_rigid_and_bones_within_a_few_percent_of_their_length() {
+        // FACTS §7: 3DB's bone lengths vary by 1.6–3.0 % (a body model's output), left and right equal
+        let (truth, cfg) = (walker(), ReconSection::default());
+        let camera = VirtualCamera::beside(&truth, &cfg);
+        let obs = observe(&truth, &camera, &cfg, 5);
+        let p = crate::recon::profile(&truth, &camera, &obs);
+        assert!(p.bone_length_cv > 0.005 && p.bone_length_cv < 0.04, "{p:?}");
+        let width = |f: usize, a: BodyJoint, b: BodyJoint| {
+            let k = &obs.frames[f].people[0].keypoints_in_camera;
+            (k[a.index()] - k[b.index()]).norm() / (truth.canonical_position(f, a).unwrap() - truth.canonical_position(f, b).unwrap()).norm()
+        };
+        for (a, b) in [(BodyJoint::LeftHip, BodyJoint::RightHip), (BodyJoint::LeftShoulder, BodyJoint::RightShoulder)] {
+            // the two sides of the pelvis and of the thorax move as one body: their distance changes
+            // only with the bone-scale wobbles (a few %), never by the bias's centimetres
+            let r: Vec<f64> = (0..truth.n_frames).map(|f| width(f, a, b)).collect();
+            assert!(r.iter().all(|x| (x - 1.0).abs() < 0.08), "{a:?}–{b:?} width over the truth's: {r:?}");
+        }
+        assert!(p.slow_rms_mm.iter().all(|e| *e > 5.0), "a degradation that errs: {p:?}");
     }
 }

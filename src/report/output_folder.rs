@@ -82,6 +82,8 @@ fn write_into(run: &ValidateRun, config: &Config, paths: &ProjectPaths, staging:
         let text = serde_json::to_string_pretty(&t.retarget.stats).map_err(|e| ReportError::Write { path: d.join("retarget.json"), reason: e.to_string() })?;
         std::fs::write(d.join("retarget.json"), text + "\n").map_err(io(&d.join("retarget.json")))?;
         these.insert("retarget_json".to_string(), format!("{sub}/retarget.json"));
+        crate::io::write_human_world(&d.join("human_world.npz"), &t.human, t.contact_probability.as_deref())?;
+        these.insert("human_world_npz".to_string(), format!("{sub}/human_world.npz"));
         files.extend(these.values().cloned());
         track_files.insert(t.id, these);
     }
