@@ -178,10 +178,16 @@ pub struct SmoothSection {
     pub overlap_frames: usize,
     /// Gauss–Newton iterations per window (default 4; each reweights the Charbonnier terms).
     pub iterations: usize,
-    /// λ_lat per rad² of a bone's turn from its per-frame estimate (default 1) and λ_root per m²
-    /// of the root's move (default 50): how far smoothing may move the estimate.
+    /// λ_lat per rad² of a bone's turn from its per-frame estimate (default 10) at the reference
+    /// noise, and λ_root per m² of the root's move (default 50): how far smoothing may move the
+    /// estimate.
     pub latent_weight: f64,
     pub root_latent_weight: f64,
+    /// The input's own noise sets λ_lat: λ_lat·(ref/σ̂)², σ̂ the median over bones and frames of
+    /// |d(t+1) − 2d(t) + d(t−1)| of the bone directions d, clamped to [λ_lat/100, 100·λ_lat]
+    /// (default ref 0.04: `mimic bench recon`'s 3DB-like input measures 0.03–0.04, mediapipe on
+    /// the shared videos 0.08–0.19); 0 = λ_lat as set.
+    pub latent_noise_ref: f64,
     /// λ_bound (default 100): overlap frames stay at the previous window's answer.
     pub bound_weight: f64,
     /// λ of the Charbonnier terms on the root's velocity (default 0) and acceleration (default
@@ -208,8 +214,9 @@ impl Default for SmoothSection {
             window_frames: 60,
             overlap_frames: 10,
             iterations: 4,
-            latent_weight: 1.0,
+            latent_weight: 10.0,
             root_latent_weight: 50.0,
+            latent_noise_ref: 0.04,
             bound_weight: 100.0,
             velocity_weight: 0.0,
             acceleration_weight: 0.05,

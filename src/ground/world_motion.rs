@@ -171,10 +171,14 @@ fn track_segments(obs: &Observations, cfg: &GroundSection) -> Vec<Segment> {
 /// segment's shift (fraction of its distance).
 fn shared_ground(segments: &mut [Segment], cfg: &GroundSection, source_name: &str) -> Result<(GroundPlane, Vec<f64>), GroundError> {
     let fit = PlaneFit { robust_scale_m: cfg.robust_scale_m, up_prior_m: cfg.up_prior_m, iterations: 5 };
+    // balance: a person's trunk stays over their feet (a bend or a squat moves the hips back
+    // and the shoulders forward, the pelvis-to-neck axis leans with them)
     let mut body_up = Vector3::zeros();
     for s in segments.iter() {
         for j in &s.joints {
-            body_up += (j[BodyJoint::Neck.index()] - j[BodyJoint::Pelvis.index()]).try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
+            let trunk = (j[BodyJoint::Pelvis.index()] + j[BodyJoint::Spine.index()] + j[BodyJoint::Chest.index()]) / 3.0;
+            let feet = (j[BodyJoint::LeftAnkle.index()] + j[BodyJoint::RightAnkle.index()]) / 2.0;
+            body_up += (trunk - feet).try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
         }
     }
     let feet_of = |s: &Segment| -> Vec<FootPoints> { s.joints.iter().map(|j| FEET.iter().flatten().map(|b| j[b.index()]).collect()).collect() };

@@ -129,4 +129,40 @@ mod tests {
         }
         assert!(p.slow_rms_mm.iter().all(|e| *e > 5.0), "a degradation that errs: {p:?}");
     }
+
+    #[test]
+    fn a_person_bending_over_on_still_feet_keeps_the_ground_level_by_the_balance_axis() {
+        // feet still (the plane has only the prior about them), the upper body bending 0 → 80° → 0
+        // forward about the hips: the pelvis-to-neck axis leans tens of degrees on average, the
+        // trunk's centroid over the ankles a few
+        let (skeleton, canonical) = BodyJoint::skeleton();
+        let (fps, n) = (30.0, 60);
+        let upper = [BodyJoint::Spine, BodyJoint::Chest, BodyJoint::Neck, BodyJoint::Head, BodyJoint::LeftShoulder, BodyJoint::RightShoulder, BodyJoint::LeftElbow, BodyJoint::RightElbow, BodyJoint::LeftWrist, BodyJoint::RightWrist];
+        let mut positions = Vec::new();
+        for f in 0..n {
+            let bend = 80f64.to_radians() * (std::f64::consts::PI * f as f64 / (n - 1) as f64).sin().powi(2);
+            let turn = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::y_axis(), bend);
+            let mut pose = crate::body::test_pose(0.0, 0.0);
+            let pelvis = pose[BodyJoint::Pelvis.index()];
+            for j in upper {
+                pose[j.index()] = pelvis + turn * (pose[j.index()] - pelvis);
+            }
+            positions.extend(pose);
+        }
+        let truth = HumanMotion { skeleton, fps, n_frames: n, positions, rotations: None, canonical, kind: "test".into() };
+        let mean_lean = |top: &dyn Fn(&[nalgebra::Vector3<f64>]) -> nalgebra::Vector3<f64>, bottom: &dyn Fn(&[nalgebra::Vector3<f64>]) -> nalgebra::Vector3<f64>| {
+            let u: nalgebra::Vector3<f64> = (0..n).map(|f| (top(truth.frame_positions(f)) - bottom(truth.frame_positions(f))).normalize()).sum();
+            u.normalize().z.acos().to_degrees()
+        };
+        let p = |j: BodyJoint| move |x: &[nalgebra::Vector3<f64>]| x[j.index()];
+        let balance = mean_lean(&|x| (x[0] + x[1] + x[2]) / 3.0, &|x| (x[BodyJoint::LeftAnkle.index()] + x[BodyJoint::RightAnkle.index()]) / 2.0);
+        let neck = mean_lean(&p(BodyJoint::Neck), &p(BodyJoint::Pelvis));
+        assert!(neck > 30.0 && balance < 12.0, "neck axis {neck:.1}°, balance axis {balance:.1}°");
+        let cfg = clean();
+        let camera = VirtualCamera::beside(&truth, &cfg);
+        let world = crate::ground::run(&observe(&truth, &camera, &cfg, 1), &GroundSection::default(), &SmoothSection::default(), "bend").unwrap();
+        let up_in_camera = camera.camera_from_world.rotation * nalgebra::Vector3::z();
+        let tilt = world.plane.up().angle(&up_in_camera).to_degrees();
+        assert!((tilt - balance).abs() < 1.0 && tilt < 12.0, "ground tilted {tilt:.1}° (balance axis {balance:.1}°)");
+    }
 }

@@ -39,6 +39,9 @@ pub struct SmoothOutput {
     pub energy_ratio: f64,
     /// Largest move of any joint from the input (m).
     pub max_change_m: f64,
+    /// The input's bone-direction noise σ̂ and the λ_lat it set (`direction_noise`).
+    pub direction_noise: Option<f64>,
+    pub latent_weight: f64,
 }
 
 /// Stiffness of each joint's smoothness terms (trunk and root stiff, hands light).
@@ -63,10 +66,13 @@ pub fn run(motion: &HumanMotion, cfg: &SmoothSection) -> Result<SmoothOutput, Sm
     }
     if n < 3 {
         // nothing to difference: the input is its own smoothest fit (documented fallback)
-        return Ok(SmoothOutput { motion: motion.clone(), windows: 0, energy_ratio: 1.0, max_change_m: 0.0 });
+        return Ok(SmoothOutput { motion: motion.clone(), windows: 0, energy_ratio: 1.0, max_change_m: 0.0, direction_noise: None, latent_weight: cfg.latent_weight });
     }
     let (rig, estimate) = BoneRig::fit(&motion.skeleton, &frames).ok_or_else(|| SmoothError::Rig { reason: "the motion's skeleton cannot be rigged".into() })?;
     let weights = joint_weights(motion);
+    let noise = direction_noise(&motion.skeleton.parents, &frames);
+    let adapted = SmoothSection { latent_weight: adapted_latent_weight(cfg, noise), ..cfg.clone() };
+    let cfg = &adapted;
     let problem = Problem { rig: &rig, estimate: &estimate, weights: &weights, fps: motion.fps, cfg };
     let (solved, windows, ratio) = problem.solve_windows()?;
     let mut out = motion.clone();
@@ -80,7 +86,31 @@ pub fn run(motion: &HumanMotion, cfg: &SmoothSection) -> Result<SmoothOutput, Sm
             out.positions[t * nj + j] = p[j];
         }
     }
-    Ok(SmoothOutput { motion: out, windows, energy_ratio: ratio, max_change_m: max_change })
+    Ok(SmoothOutput { motion: out, windows, energy_ratio: ratio, max_change_m: max_change, direction_noise: noise, latent_weight: cfg.latent_weight })
+}
+
+/// σ̂: the median over bones and frames of |d(t+1) − 2d(t) + d(t−1)|, d a bone's unit direction
+/// (a frame-to-frame noise measure; smooth motion adds little at 30 fps). `None` under 3 frames.
+pub fn direction_noise(parents: &[Option<usize>], frames: &[Vec<Vector3<f64>>]) -> Option<f64> {
+    let dir = |t: usize, j: usize, p: usize| (frames[t][j] - frames[t][p]).try_normalize(1e-9);
+    let mut v = Vec::new();
+    for (j, p) in parents.iter().enumerate() {
+        let Some(p) = *p else { continue };
+        for t in 1..frames.len().saturating_sub(1) {
+            if let (Some(a), Some(b), Some(c)) = (dir(t - 1, j, p), dir(t, j, p), dir(t + 1, j, p)) {
+                v.push((c - 2.0 * b + a).norm());
+            }
+        }
+    }
+    crate::body::median(&mut v)
+}
+
+/// λ_lat scaled by the input's noise, λ·(ref/σ̂)² within [λ/100, 100·λ] (docs/config.md).
+fn adapted_latent_weight(cfg: &SmoothSection, noise: Option<f64>) -> f64 {
+    match noise {
+        Some(s) if cfg.latent_noise_ref > 0.0 && s > 0.0 => (cfg.latent_weight * (cfg.latent_noise_ref / s).powi(2)).clamp(cfg.latent_weight / 100.0, cfg.latent_weight * 100.0),
+        _ => cfg.latent_weight,
+    }
 }
 
 fn joint_weights(motion: &HumanMotion) -> Vec<f64> {
@@ -432,6 +462,27 @@ mod tests {
         let mean = changes.iter().sum::<f64>() / changes.len() as f64;
         let inner = (3..87).flat_map(|t| (0..21).map(move |j| t * 21 + j)).map(|i| changes[i]).fold(0.0, f64::max);
         assert!(mean < 0.004 && out.max_change_m < 0.025 && inner < 0.015, "mean {:.1} mm, max {:.1} mm, inside {:.1} mm", 1000.0 * mean, 1000.0 * out.max_change_m, 1000.0 * inner);
+    }
+
+    #[test]
+    fn twice_the_noise_reads_twice_the_direction_noise_and_a_quarter_of_the_latent_pull() {
+        let still = vec![test_pose(0.0, 0.0); 200];
+        let (skeleton, _) = BodyJoint::skeleton();
+        let (a, b) = (noisy(&still, 0.004, 3), noisy(&still, 0.008, 3));
+        let (na, nb) = (direction_noise(&skeleton.parents, &a).unwrap(), direction_noise(&skeleton.parents, &b).unwrap());
+        // small perturbations: the statistic is linear in the noise's size
+        assert!((nb / na - 2.0).abs() < 0.1, "{na} → {nb}");
+        assert_eq!(direction_noise(&skeleton.parents, &still), Some(0.0));
+        let cfg = SmoothSection { latent_noise_ref: na, ..SmoothSection::default() };
+        assert!((adapted_latent_weight(&cfg, Some(na)) - cfg.latent_weight).abs() < 1e-12);
+        assert!((adapted_latent_weight(&cfg, Some(nb)) / cfg.latent_weight - (na / nb).powi(2)).abs() < 1e-12);
+        // clean input keeps the weight as set, and the clamp holds
+        assert_eq!(adapted_latent_weight(&cfg, Some(0.0)), cfg.latent_weight);
+        assert_eq!(adapted_latent_weight(&cfg, Some(1000.0 * na)), cfg.latent_weight / 100.0);
+        assert_eq!(adapted_latent_weight(&SmoothSection { latent_noise_ref: 0.0, ..cfg.clone() }, Some(nb)), cfg.latent_weight);
+        // the noisier input is smoothed harder
+        let out = |m: &[Vec<Vector3<f64>>]| run(&motion_of(m), &SmoothSection::default()).unwrap();
+        assert!(out(&b).latent_weight < out(&a).latent_weight);
     }
 
     #[test]
