@@ -94,8 +94,7 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, observations: Op
             let camera = mimic::recon::VirtualCamera::beside(&truth, &config.recon);
             mimic::recon::observe(&truth, &camera, &config.recon, seed).write(&dir.join(format!("{name}.observations.npz")))?;
         }
-        let camera = mimic::recon::VirtualCamera::beside(&truth, &config.recon);
-        let dp = mimic::recon::profile(&truth, &camera, &mimic::recon::observe(&truth, &camera, &config.recon, seed));
+        let dp = &row.degradation;
         println!(
             "{name}: degradation slow RMS trunk/legs/arms {:.0}/{:.0}/{:.0} mm, fast {:.0}/{:.0}/{:.0} mm, bone-length CV {:.1} %, jitter {:.1}× the truth's",
             dp.slow_rms_mm[0], dp.slow_rms_mm[1], dp.slow_rms_mm[2], dp.fast_rms_mm[0], dp.fast_rms_mm[1], dp.fast_rms_mm[2], 100.0 * dp.bone_length_cv, dp.jitter_ratio

@@ -145,6 +145,9 @@ pub fn observe(motion: &HumanMotion, camera: &VirtualCamera, cfg: &ReconSection,
     let mut depth = Slow::new(dt, cfg.depth_drift_time_s, cfg.depth_drift_sigma, &mut rng);
     let mut depth_fast = Slow::new(dt, cfg.fast_time_s, cfg.depth_white_sigma, &mut rng);
     let k = camera.intrinsics;
+    // each bone's left/right pair (its length wobble) and each rigid part's bones
+    let pair: Vec<usize> = joints.iter().map(|j| j.index().min(mirror(*j).index())).collect();
+    let rigid: Vec<Vec<BodyJoint>> = RIGID_PARENTS.iter().map(|g| joints.into_iter().filter(|j| j.parent() == Some(*g)).collect()).collect();
     let frames = (0..motion.n_frames)
         .map(|f| {
             let world: Vec<Vector3<f64>> = joints.iter().map(|j| motion.canonical_position(f, *j).expect("canonical joints present")).collect();
@@ -165,11 +168,10 @@ pub fn observe(motion: &HumanMotion, camera: &VirtualCamera, cfg: &ReconSection,
             // each bone turned toward its displaced end, its length kept
             let bone = |j: BodyJoint| truth[j.index()] - truth[j.parent().expect("not the root").index()];
             let mut turned: Vec<Vector3<f64>> = joints.iter().map(|j| if j.parent().is_some() { (bone(*j) + d[j.index()]).try_normalize(1e-12).map_or(bone(*j), |u| u * bone(*j).norm()) } else { Vector3::zeros() }).collect();
-            for g in RIGID_PARENTS {
-                let children: Vec<BodyJoint> = joints.into_iter().filter(|j| j.parent() == Some(g)).collect();
+            for children in &rigid {
                 let r = kabsch(&children.iter().map(|c| (bone(*c), turned[c.index()])).collect::<Vec<_>>());
                 for c in children {
-                    turned[c.index()] = r * bone(c);
+                    turned[c.index()] = r * bone(*c);
                 }
             }
             // the skeleton rebuilt from the root (ALL is parent-first)
@@ -177,8 +179,7 @@ pub fn observe(motion: &HumanMotion, camera: &VirtualCamera, cfg: &ReconSection,
             let mut cam = vec![Vector3::zeros(); joints.len()];
             cam[root] = truth[root] + d[root];
             for j in joints.into_iter().filter(|j| j.parent().is_some()) {
-                let pair = j.index().min(mirror(j).index());
-                cam[j.index()] = cam[j.parent().expect("checked").index()] + turned[j.index()] * s * (1.0 + wobble[pair]);
+                cam[j.index()] = cam[j.parent().expect("checked").index()] + turned[j.index()] * s * (1.0 + wobble[pair[j.index()]]);
             }
             let e = depth.step(&mut rng) + depth_fast.step(&mut rng);
             let pelvis = cam[root];

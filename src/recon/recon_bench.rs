@@ -5,7 +5,7 @@
 
 use serde::Serialize;
 
-use super::{ReconMetrics, VirtualCamera, measure, observe};
+use super::{DegradationProfile, ReconMetrics, VirtualCamera, measure, observe, profile};
 use crate::body::HumanMotion;
 use crate::config::{GroundSection, ReconSection, SmoothSection};
 use crate::ground::GroundError;
@@ -21,6 +21,8 @@ pub struct ReconRow {
     pub world_s: f64,
     /// Wall time of the world stage at each ablation stage, in `STAGES` order (s).
     pub stage_s: Vec<f64>,
+    /// How the degraded observations err against the clip (FACTS §7's measures).
+    pub degradation: DegradationProfile,
 }
 
 /// The ablation's stages: (name, lock bones, smooth, optimise the root, lock the feet).
@@ -46,7 +48,7 @@ pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, smooth: &Smo
         let person = world.people.first().ok_or_else(|| GroundError::NoUsableTrack { source_name: clip.into(), min_frames: g.min_track_frames, longest: 0 })?;
         stages.push((name.to_string(), measure(truth, &person.motion)));
     }
-    Ok(ReconRow { clip: clip.to_string(), frames: truth.n_frames, stages, world_s, stage_s })
+    Ok(ReconRow { clip: clip.to_string(), frames: truth.n_frames, stages, world_s, stage_s, degradation: profile(truth, &camera, &obs) })
 }
 
 #[cfg(test)]
