@@ -383,6 +383,12 @@ pub struct RetargetSection {
     /// (rad; default 0.26 = 15°: a walking stance turns < 5°, and a 90° pivot held at its mean
     /// heading twisted the support hip 42° mid-way).
     pub plant_pivot_min_turn_rad: f64,
+    /// A planted foot whose human heel rises (or toe lifts) beyond this pitch from its flat
+    /// stance rolls about its toe (heel) edge with it, by the pitch beyond this (rad; default
+    /// 0.1 ≈ 6°, above a flat stance's heel → toe wobble): a sole held flat through a push-off
+    /// kept its ankle where the human's had left, and the leg, out of reach, dragged the foot
+    /// (reconstructed run: 11–18 mm/frame).
+    pub plant_roll_min_pitch_rad: f64,
     /// Task weights (position 1/m², orientation 1/rad²): feet (default 1000, 10: a planted foot
     /// must win every conflict, or it drags) …
     pub foot_weight: f64,
@@ -489,6 +495,7 @@ impl Default for RetargetSection {
             plant_blend_frames: 4,
             plant_offset_spread_s: 0.25,
             plant_pivot_min_turn_rad: 0.26,
+            plant_roll_min_pitch_rad: 0.1,
             foot_weight: 1000.0,
             foot_rotation_weight: 10.0,
             swing_foot_weight: 20.0,

@@ -2,7 +2,9 @@
 //!
 //! In a contact the foot is planted flat: held at one pose (median position, mean heading), or,
 //! when the human foot turns by more than `plant_pivot_min_turn_rad` (a pivot), turned with it
-//! about the foot point that moves least. Between plants the swing follows the human's foot
+//! about the foot point that moves least. Where the human foot pushes off over its toe (or
+//! strikes with its heel) beyond `plant_roll_min_pitch_rad`, the plant rolls about that edge of
+//! the sole, the edge held on the floor. Between plants the swing follows the human's foot
 //! shifted by the plants' offsets from it, spread over up to `plant_offset_spread_s`; next to a
 //! contact the plant blends into that swing. A swing foot weighs `swing_foot_weight`, a planted
 //! one `foot_weight`, and clears the floor by `swing_clearance_m` beyond the blends.
@@ -90,10 +92,52 @@ pub fn pivot_point(origins: &[Vector2<f64>], yaws: &[f64]) -> Option<(Vector2<f6
     x.iter().all(|v| v.is_finite()).then(|| (Vector2::new(x[0], x[1]), Vector2::new(x[2], x[3])))
 }
 
-/// The plant of one contact [a, e], per frame: flat at z = 0.
-fn plant(human: &[FootPose], sole_heading: &[f64], a: usize, e: usize, sole_extent: (Vector2<f64>, Vector2<f64>), cfg: &RetargetSection) -> (Vec<FootPose>, Option<f64>) {
-    let span = &human[a..=e];
-    let yaws = unwrapped(&sole_heading[a..=e]);
+/// The plant of one contact [a, e], per frame: flat at z = 0, pitched about its toe (heel) edge
+/// by `roll` (per frame of the contact, rad) where the human foot rolls over it.
+fn plant(human: &[FootPose], sole_heading: &[f64], roll: &[f64], a: usize, e: usize, sole_extent: (Vector2<f64>, Vector2<f64>), cfg: &RetargetSection) -> (Vec<FootPose>, Option<f64>) {
+    // the plant is fitted to where the foot would be flat: a rolling frame's sole centre moved
+    // back by the roll's own shift (`rolled`), which is then put back on the fitted pose
+    let span: Vec<FootPose> = human[a..=e].iter().zip(roll).map(|(&(p, r), &phi)| (p - roll_shift(yaw_of(&r), phi, sole_extent), r)).collect();
+    let (poses, turn) = flat_plant(&span, &flat_headings(&sole_heading[a..=e], roll), sole_extent, cfg);
+    (poses.iter().zip(roll).map(|(&pose, &phi)| rolled(pose, phi, sole_extent)).collect(), turn)
+}
+
+/// Heel → toe headings with each rolling frame's replaced by its nearest flat frame's: a foot
+/// standing up on its toe has a steep heel → toe line whose heading is noise (the reconstructed
+/// run's push-off read a 27° turn, a pivot that slid the sole). Unchanged when no frame is flat.
+fn flat_headings(headings: &[f64], roll: &[f64]) -> Vec<f64> {
+    let flat: Vec<usize> = (0..roll.len()).filter(|&i| roll[i] == 0.0).collect();
+    if flat.is_empty() {
+        return headings.to_vec();
+    }
+    (0..headings.len()).map(|i| headings[*flat.iter().min_by_key(|&&k| k.abs_diff(i)).unwrap_or(&i)]).collect()
+}
+
+/// The edge a sole rolls about: its toe edge (largest x) when the heel is up (φ > 0), its heel
+/// edge when the toe is up.
+fn roll_edge(phi: f64, sole_extent: (Vector2<f64>, Vector2<f64>)) -> f64 {
+    if phi > 0.0 { sole_extent.1.x } else { sole_extent.0.x }
+}
+
+/// How far the sole centre moves when the foot at heading ψ pitches by φ about its edge at x_e
+/// (the edge held): R(ψ)·(x_e(1 − cos φ), 0, x_e·sin φ).
+fn roll_shift(yaw: f64, phi: f64, sole_extent: (Vector2<f64>, Vector2<f64>)) -> Vector3<f64> {
+    let x_e = roll_edge(phi, sole_extent);
+    yaw_rotation(yaw) * Vector3::new(x_e * (1.0 - phi.cos()), 0.0, x_e * phi.sin())
+}
+
+/// A flat pose pitched by φ about its roll edge (heel up φ > 0): the edge stays on the floor.
+fn rolled((at, rotation): FootPose, phi: f64, sole_extent: (Vector2<f64>, Vector2<f64>)) -> FootPose {
+    if phi == 0.0 {
+        return (at, rotation);
+    }
+    let pitch = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), phi);
+    (at + roll_shift(yaw_of(&rotation), phi, sole_extent), rotation * pitch)
+}
+
+/// The flat plant of one contact's frames: at z = 0.
+fn flat_plant(span: &[FootPose], sole_heading: &[f64], sole_extent: (Vector2<f64>, Vector2<f64>), cfg: &RetargetSection) -> (Vec<FootPose>, Option<f64>) {
+    let yaws = unwrapped(sole_heading);
     let turn = yaws.iter().copied().fold(f64::NEG_INFINITY, f64::max) - yaws.iter().copied().fold(f64::INFINITY, f64::min);
     if turn >= cfg.plant_pivot_min_turn_rad {
         // the heel → toe heading jitters by a few degrees frame to frame: the plant turns with
@@ -121,7 +165,7 @@ fn plant(human: &[FootPose], sole_heading: &[f64], a: usize, e: usize, sole_exte
     let mut ys: Vec<f64> = span.iter().map(|(p, _)| p.y).collect();
     let (sx, sy) = span.iter().fold((0.0, 0.0), |(s, c), (_, r)| (s + yaw_of(r).sin(), c + yaw_of(r).cos()));
     let at = Vector3::new(crate::body::median(&mut xs).unwrap_or(0.0), crate::body::median(&mut ys).unwrap_or(0.0), 0.0);
-    (vec![(at, yaw_rotation(sx.atan2(sy))); e - a + 1], None)
+    (vec![(at, yaw_rotation(sx.atan2(sy))); span.len()], None)
 }
 
 /// How far a plant's edge pose sits from the human foot at that frame: world position offset and
@@ -184,6 +228,21 @@ fn spread_offsets(target: &mut [FootPose], human: &[FootPose], edges: &[PlantEdg
     }
 }
 
+/// Per frame of a contact, how far its plant rolls (rad, heel up positive): the human foot's
+/// heel → toe pitch (smoothed, σ = 1 frame) from the contact's median, less `min_pitch`. The
+/// median is the contact's own flat: a rig's heel and toe need not sit at one height, and a
+/// reconstructed foot is locked at a pitch of its own in each contact (−19° to +7° on one walk).
+/// A stance's line wobbles by a few degrees; beyond that the foot rolls over its toe or heel,
+/// and a sole held flat would keep its ankle where the human's has left: the leg runs out of
+/// reach and the foot drags.
+fn contact_roll(pitch: &[f64], min_pitch: f64) -> Vec<f64> {
+    let flat_pitch = crate::body::median(&mut pitch.to_vec()).unwrap_or(0.0);
+    gaussian_smoothed(pitch, 1.0).iter().map(|p| {
+        let d = p - flat_pitch;
+        d.signum() * (d.abs() - min_pitch).max(0.0)
+    }).collect()
+}
+
 impl FootPlan {
     /// Plans one foot from the scaled human foot (sole-centre targets and rotations per frame),
     /// its contacts, and the robot's sole points relative to the sole centre (this foot's side).
@@ -201,7 +260,8 @@ impl FootPlan {
         let mut blend: Vec<Option<(FootPose, f64)>> = vec![None; n];
         let mut edges = Vec::with_capacity(foot.contacts.len());
         for &(a, e) in &foot.contacts {
-            let (poses, turn) = plant(&human, &foot.sole_heading, a, e, (lo, hi), cfg);
+            let roll = contact_roll(&foot.sole_pitch[a..=e], cfg.plant_roll_min_pitch_rad);
+            let (poses, turn) = plant(&human, &foot.sole_heading, &roll, a, e, (lo, hi), cfg);
             if let Some(t) = turn {
                 pivots.push((a, t));
             }
@@ -263,7 +323,7 @@ impl FootPlan {
                 *d = (*d).min(c - f);
             }
         }
-        let weight_share = to_contact
+        let weight_share: Vec<f64> = to_contact
             .iter()
             .map(|&d| {
                 let t = (1.0 - d as f64 / (b + 1) as f64).clamp(0.0, 1.0);
@@ -295,7 +355,7 @@ mod tests {
         let z = |f: usize| if (20..40).contains(&f) { 0.1 * (std::f64::consts::PI * (f - 19) as f64 / 21.0).sin() } else { 0.0 };
         let human: Vec<FootPose> = (0..60).map(|f| (Vector3::new(x(f), 0.1, z(f)), UnitQuaternion::identity())).collect();
         let in_contact: Vec<bool> = (0..60).map(|f| !(20..40).contains(&f)).collect();
-        let foot = HumanFoot { sole_mid: human.iter().map(|p| p.0).collect(), rotation: vec![UnitQuaternion::identity(); 60], sole_heading: vec![0.0; 60], contacts: vec![(0, 19), (40, 59)], in_contact };
+        let foot = HumanFoot { sole_mid: human.iter().map(|p| p.0).collect(), rotation: vec![UnitQuaternion::identity(); 60], sole_heading: vec![0.0; 60], sole_pitch: vec![0.0; 60], contacts: vec![(0, 19), (40, 59)], in_contact };
         (human, foot)
     }
 
@@ -341,12 +401,48 @@ mod tests {
         let (c, m) = pivot_point(&origins, &yaws).unwrap();
         assert!(c.x < lo.x || c.x > hi.x || c.y < lo.y || c.y > hi.y, "the fit's point {c} is on the sole: the case is not tested");
         let human: Vec<FootPose> = origins.iter().zip(yaws).map(|(o, y)| (Vector3::new(o.x, o.y, 0.0), yaw_rotation(y))).collect();
-        let (poses, turn) = plant(&human, &yaws, 0, 2, (lo, hi), &RetargetSection::default());
+        let (poses, turn) = plant(&human, &yaws, &[0.0; 3], 0, 2, (lo, hi), &RetargetSection::default());
         assert!(turn.is_some(), "a 0.46 rad turn pivots");
         for (f, (p, _)) in poses.iter().enumerate() {
             let off = (p.xy() - origins[f]).norm();
             assert!(off < 0.06, "frame {f}: the plant is {off:.3} m from the foot (the fit's fixed point {m} is {:.3} m away)", m.norm());
         }
+    }
+
+    /// A 12-frame contact whose last 6 frames push off over the toe: the toe stays at x = 0.1 m
+    /// (the sole's toe edge) while the heel rises to 40°, the heel → toe heading jittering by
+    /// ±0.4 rad once the line is steeper than 20° (as a reconstructed push-off's does).
+    #[test]
+    fn a_push_off_rolls_the_plant_about_its_toe_and_keeps_the_toe_still() {
+        let n = 12;
+        let heel_pitch = |f: usize| if f < 6 { 0.0 } else { 40f64.to_radians() * (f - 5) as f64 / 6.0 };
+        let (toe_x, half) = (0.1, 0.1);
+        let human: Vec<FootPose> = (0..n)
+            .map(|f| {
+                let p = heel_pitch(f);
+                // the sole centre half a foot behind the toe along the pitched foot
+                let at = Vector3::new(toe_x - half * p.cos(), 0.0, half * p.sin());
+                (at, UnitQuaternion::from_axis_angle(&Vector3::y_axis(), p))
+            })
+            .collect();
+        let headings: Vec<f64> = (0..n).map(|f| if f < 8 { 0.0 } else { 0.4 * if f % 2 == 0 { 1.0 } else { -1.0 } }).collect();
+        let pitches: Vec<f64> = (0..n).map(heel_pitch).collect();
+        let foot = HumanFoot { sole_mid: human.iter().map(|p| p.0).collect(), rotation: human.iter().map(|p| p.1).collect(), sole_heading: headings, sole_pitch: pitches, contacts: vec![(0, n - 1)], in_contact: vec![true; n] };
+        let soles = [Vector3::new(-half, -0.03, 0.0), Vector3::new(half, 0.03, 0.0)];
+        let cfg = RetargetSection::default();
+        let plan = FootPlan::build(human, &foot, &soles, 30.0, &cfg);
+        assert!(plan.pivots.is_empty(), "the steep frames' heading jitter read as a pivot: {:?}", plan.pivots);
+        // the toe edge (x = +half in the sole frame) in the world, every frame of the contact
+        let toe: Vec<Vector3<f64>> = plan.target.iter().map(|(at, r)| at + r * Vector3::new(half, 0.0, 0.0)).collect();
+        for (f, t) in toe.iter().enumerate() {
+            assert!((t - toe[0]).norm() < 1e-6, "frame {f}: the toe edge moved {:.4} m", (t - toe[0]).norm());
+            assert!(t.z.abs() < 1e-6, "frame {f}: the toe edge is {:.4} m off the floor", t.z);
+        }
+        // and the plant pitches with the heel beyond the flat stance's allowance (smoothed σ = 1)
+        let pitch_of = |r: &UnitQuaternion<f64>| { let x = r * Vector3::x(); (-x.z).atan2(x.xy().norm()) };
+        let last = pitch_of(&plan.target[n - 1].1);
+        assert!(last > 30f64.to_radians() - cfg.plant_roll_min_pitch_rad && last < 40f64.to_radians(), "last frame's pitch {:.1}°", last.to_degrees());
+        assert!(pitch_of(&plan.target[2].1).abs() < 1e-9, "a flat frame pitched");
     }
 
     #[test]

@@ -21,6 +21,9 @@ pub struct HumanFoot {
     /// Heading of the heel → toe line (rad): the foot's own, where `rotation` may fall back on the
     /// pelvis heading (a planted foot's heel and toe are both down, so the line is horizontal).
     pub sole_heading: Vec<f64>,
+    /// Pitch of the heel → toe line (rad, heel above toe positive): a push-off rolling over the
+    /// toe raises it, a heel strike lowers it.
+    pub sole_pitch: Vec<f64>,
     /// Contact intervals [start, end] inclusive.
     pub contacts: Vec<(usize, usize)>,
     pub in_contact: Vec<bool>,
@@ -137,6 +140,7 @@ impl HumanTargets {
         let mut mids = [Vec::with_capacity(n), Vec::with_capacity(n)];
         let mut rots = [Vec::with_capacity(n), Vec::with_capacity(n)];
         let mut headings = [Vec::with_capacity(n), Vec::with_capacity(n)];
+        let mut pitches = [Vec::with_capacity(n), Vec::with_capacity(n)];
         // the foot's heading: the horizontal ankle→toe direction where it is meaningful (most of
         // the bone's length horizontal, near the pelvis heading), else the pelvis heading; a
         // pointed swing foot or a rig whose toe sits below the ankle (Bandai Namco's) has none
@@ -167,6 +171,7 @@ impl HumanTargets {
                 let own = frame_x_up(t - h);
                 rots[s].push(base.try_slerp(&own, w, 1e-9).unwrap_or(base));
                 headings[s].push((t.y - h.y).atan2(t.x - h.x));
+                pitches[s].push((h.z - t.z).atan2((t - h).xy().norm()));
             }
         }
         // floor level: first guess the 5th percentile of the lower sole joint, then the median of
@@ -193,7 +198,7 @@ impl HumanTargets {
             for (a, b) in &contacts {
                 in_contact[*a..=*b].iter_mut().for_each(|v| *v = true);
             }
-            HumanFoot { sole_mid: std::mem::take(&mut mids[s]), rotation: std::mem::take(&mut rots[s]), sole_heading: std::mem::take(&mut headings[s]), contacts, in_contact }
+            HumanFoot { sole_mid: std::mem::take(&mut mids[s]), rotation: std::mem::take(&mut rots[s]), sole_heading: std::mem::take(&mut headings[s]), sole_pitch: std::mem::take(&mut pitches[s]), contacts, in_contact }
         });
         Ok(Self { n_frames: n, fps: m.fps, floor_z, pelvis_rotation, torso_rotation, feet })
     }
