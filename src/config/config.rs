@@ -420,9 +420,9 @@ pub struct RetargetSection {
     pub stage1_min_relative_gain: f64,
     /// Joint speed cap reported per frame, with whether the human demands it (rad/s; default 3π).
     pub joint_speed_cap_rad_s: f64,
-    /// Keep every joint under the speed cap (hard, in the velocity box) in the frames where no
-    /// human limb segment demands more (default true: the quality bar's speed line; the URDF
-    /// velocity limits hold either way).
+    /// Keep each joint under the speed cap (hard, in the velocity box) in the frames where the
+    /// human segment it turns demands no more (default true: the quality bar's speed line; the
+    /// URDF velocity limits hold either way).
     pub cap_joint_speed: bool,
     /// Stage-1 drift stage 2 may cause, the growth of a stage-1 position task's error (m;
     /// default 0.002): with `stage2_holds_stage1` a hard bound, and frames over it are reported

@@ -43,8 +43,8 @@ pub struct RetargetStats {
     /// keeps this empty; it is measured, not assumed).
     pub velocity_limit_frames: Vec<usize>,
     /// Frames where some joint moves faster than `retarget.joint_speed_cap_rad_s`, and those of
-    /// them where no human limb segment turns that fast (in the world or relative to its parent)
-    /// within ±(1 + smoothing passes) frames (not demanded by the human).
+    /// them where such a joint's limbs have no human segment turning that fast (in the world or
+    /// relative to its parent) within ±(1 + smoothing passes) frames (not demanded by the human).
     pub speed_cap_frames: Vec<usize>,
     pub speed_cap_frames_not_demanded: Vec<usize>,
     /// Frames where a human limb segment turns faster than the cap, in the world or relative to its parent.
@@ -128,7 +128,8 @@ pub fn run_with_contacts(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, rob
     let mut solver = FrameSolver::new(model, &dims, cfg, collision, robot.standing_q()?, foot_links.clone());
     let setup_s = t0.elapsed().as_secs_f64();
     let t_loop = Instant::now();
-    let speeds = speed_boxes(model, &human_fast, cfg);
+    let limbs = joint_segments(robot, model)?;
+    let speeds = speed_boxes(model, &human_fast, &limbs, cfg);
     let (solved, mut loop_figures) = solve_frames(&mut solver, &plan, &speeds, human.fps, model, cfg)?;
     // ---- smoothing, the feet put back on their plan
     let (motion, kept) = motion_smoother::smooth(&solved, &plan, model, &dims, solver.collision(), &foot_links, &speeds, cfg)?;
@@ -136,24 +137,106 @@ pub fn run_with_contacts(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, rob
     let per_frame_loop_s = t_loop.elapsed().as_secs_f64();
     // ---- figures
     let pairs = solver.collision().pair_count();
-    let stats = figures(human, &targets, &plan, &motion, model, cfg, &human_fast, loop_figures, pairs, (t0, setup_s, per_frame_loop_s))?;
+    let stats = figures(human, &targets, &plan, &motion, model, cfg, (&human_fast, &limbs), loop_figures, pairs, (t0, setup_s, per_frame_loop_s))?;
     let human_contact = [0, 1].map(|i| targets.feet[i].in_contact.clone());
     Ok(RetargetOutput { motion, stats, human_contact })
 }
 
-/// Whether a human limb turns faster than the speed cap within ±(1 + smoothing passes) frames of
-/// frame `f` (each smoothing pass mixes a frame's joint step with its neighbours').
-fn demanded_at(human_fast: &[bool], f: usize, cfg: &RetargetSection) -> bool {
+/// The human joints whose robot correspondences end the four limbs (left leg, right leg, left
+/// arm, right arm), and each limb's segments in `CHAINS`.
+const LIMB_ENDS: [(BodyJoint, [usize; 3]); 4] = [
+    (BodyJoint::LeftAnkle, [0, 2, 4]),
+    (BodyJoint::RightAnkle, [1, 3, 5]),
+    (BodyJoint::LeftWrist, [6, 8, 8]),
+    (BodyJoint::RightWrist, [7, 9, 9]),
+];
+
+/// The human limb segments whose speed is judged (`human_fast_frames`): start, end, parent
+/// segment (its angle to it is the segment's own turn), whether it hangs from the torso.
+const CHAINS: [(BodyJoint, BodyJoint, Option<(BodyJoint, BodyJoint)>, bool); 10] = {
+    use BodyJoint::*;
+    [
+        (LeftHip, LeftKnee, None, false), (RightHip, RightKnee, None, false),
+        (LeftKnee, LeftAnkle, Some((LeftHip, LeftKnee)), false), (RightKnee, RightAnkle, Some((RightHip, RightKnee)), false),
+        (LeftAnkle, LeftToe, Some((LeftKnee, LeftAnkle)), false), (RightAnkle, RightToe, Some((RightKnee, RightAnkle)), false),
+        (LeftShoulder, LeftElbow, None, true), (RightShoulder, RightElbow, None, true),
+        (LeftElbow, LeftWrist, Some((LeftShoulder, LeftElbow)), true), (RightElbow, RightWrist, Some((RightShoulder, RightElbow)), true),
+    ]
+};
+
+/// Segments whose speed demand is judged apart: the ten `CHAINS` and the trunk.
+const SEGMENTS: usize = 11;
+const TRUNK: usize = 10;
+
+/// Per robot joint, the human segment it turns: on the path to a limb's end link (the robot
+/// config's correspondence of a `LIMB_ENDS` joint), the limb segment whose start joint's
+/// correspondence link stands nearest the joint in the standing pose (a hip joint the thigh, the
+/// knee the shank, an ankle joint the foot, a wrist joint the forearm); a joint above both arms
+/// (the waist) the trunk, whose demand is the torso's turn on the pelvis; a joint on no limb's
+/// path (none on the G1) counts as on every segment.
+fn joint_segments(robot: &RobotConfig, model: &RobotModel) -> Result<Vec<[bool; SEGMENTS]>, RetargetError> {
+    let standing = model.forward_kinematics(&nalgebra::Isometry3::identity(), &robot.standing_q()?)?;
+    let link_of = |j: BodyJoint| -> Result<Option<usize>, RetargetError> {
+        robot.retarget.correspondences.iter().find(|c| c.human == j.name()).map(|c| model.link_id(&c.link)).transpose().map_err(Into::into)
+    };
+    let mut limbs = vec![[false; 4]; model.joints.len()];
+    for (limb, (end, _)) in LIMB_ENDS.iter().enumerate() {
+        let mut link = link_of(*end)?;
+        while let Some(l) = link {
+            if let Some(j) = model.links[l].joint {
+                limbs[j][limb] = true;
+            }
+            link = model.links[l].parent;
+        }
+    }
+    let mut out = Vec::with_capacity(model.joints.len());
+    for (j, on) in limbs.iter().enumerate() {
+        let mut seg = [false; SEGMENTS];
+        if on[2] && on[3] {
+            seg[TRUNK] = true;
+        } else if let Some(limb) = on.iter().position(|x| *x) {
+            let at = standing[model.joints[j].link].translation.vector;
+            let mut best: Option<(f64, usize)> = None;
+            for &c in &LIMB_ENDS[limb].1 {
+                if let Some(l) = link_of(CHAINS[c].0)? {
+                    let d = (standing[l].translation.vector - at).norm();
+                    if best.is_none_or(|b| d < b.0) {
+                        best = Some((d, c));
+                    }
+                }
+            }
+            match best {
+                Some((_, c)) => seg[c] = true,
+                None => seg = [true; SEGMENTS],
+            }
+        } else {
+            seg = [true; SEGMENTS];
+        }
+        out.push(seg);
+    }
+    Ok(out)
+}
+
+/// Whether a human segment among `limbs` turns faster than the speed cap within ±(1 + smoothing
+/// passes) frames of frame `f` (each smoothing pass mixes a frame's joint step with its
+/// neighbours').
+fn demanded_at(human_fast: &[[bool; SEGMENTS]], f: usize, limbs: &[bool; SEGMENTS], cfg: &RetargetSection) -> bool {
     let reach = 1 + cfg.smoothing_passes;
-    (f.saturating_sub(reach)..=(f + reach).min(human_fast.len() - 1)).any(|k| human_fast[k])
+    (f.saturating_sub(reach)..=(f + reach).min(human_fast.len() - 1)).any(|k| (0..SEGMENTS).any(|l| limbs[l] && human_fast[k][l]))
 }
 
 /// Each frame's joint speed box (rad/s; none on the first frame): the URDF velocity limits, and
-/// under the speed cap where no human limb demands more.
-fn speed_boxes(model: &RobotModel, human_fast: &[bool], cfg: &RetargetSection) -> Vec<Option<Vec<f64>>> {
+/// under the speed cap for each joint whose segment the human does not turn faster (an arm's
+/// whip or a foot's flick does not free a hip to snap: the reconstructed spinning kick's kicking
+/// hip flipped 1.07 rad in one frame while the human's thigh turned 0.12, free because a wrist
+/// was fast).
+fn speed_boxes(model: &RobotModel, human_fast: &[[bool; SEGMENTS]], limbs: &[[bool; SEGMENTS]], cfg: &RetargetSection) -> Vec<Option<Vec<f64>>> {
     let limits: Vec<f64> = model.joints.iter().map(|j| j.limits.velocity_rad_per_s).collect();
-    let capped: Vec<f64> = limits.iter().map(|v| v.min(cfg.joint_speed_cap_rad_s)).collect();
-    (0..human_fast.len()).map(|f| (f > 0).then(|| if cfg.cap_joint_speed && !demanded_at(human_fast, f, cfg) { capped.clone() } else { limits.clone() })).collect()
+    (0..human_fast.len())
+        .map(|f| {
+            (f > 0).then(|| limits.iter().zip(limbs).map(|(&v, l)| if cfg.cap_joint_speed && !demanded_at(human_fast, f, l, cfg) { v.min(cfg.joint_speed_cap_rad_s) } else { v }).collect())
+        })
+        .collect()
 }
 
 /// What the per-frame loop gathers for the figures.
@@ -230,24 +313,24 @@ fn solve_frames(solver: &mut FrameSolver, plan: &TaskPlan, speeds: &[Option<Vec<
 /// The stage's own figures: joint speeds against the limits and the cap, the human's sliding,
 /// fidelity to the human, and what the loop gathered.
 #[allow(clippy::too_many_arguments)]
-fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion: &RobotMotion, model: &RobotModel, cfg: &RetargetSection, human_fast: &[bool], fig: LoopFigures, pairs: usize, (t0, setup_s, per_frame_loop_s): (Instant, f64, f64)) -> Result<RetargetStats, RetargetError> {
+fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion: &RobotMotion, model: &RobotModel, cfg: &RetargetSection, (human_fast, limbs): (&[[bool; SEGMENTS]], &[[bool; SEGMENTS]]), fig: LoopFigures, pairs: usize, (t0, setup_s, per_frame_loop_s): (Instant, f64, f64)) -> Result<RetargetStats, RetargetError> {
     use BodyJoint::*;
     let n = motion.n_frames();
     let s = plan.scale;
-    let demanded = |f: usize| demanded_at(human_fast, f, cfg);
+
     // one pass over the joint speeds: URDF velocity limits and the cap
     let mut over_cap_frames = Vec::new();
     let mut over_cap_not_demanded = Vec::new();
     let mut velocity_limit_frames = Vec::new();
     for f in 1..n {
-        let speeds = model.joints.iter().enumerate().map(|(j, joint)| ((motion.q[f][j] - motion.q[f - 1][j]).abs() * human.fps, joint.limits.velocity_rad_per_s));
-        let (fastest, over_limit) = speeds.fold((0.0f64, false), |(m, o), (v, lim)| (m.max(v), o || v > lim));
-        if over_limit {
+        let speeds: Vec<f64> = (0..model.joints.len()).map(|j| (motion.q[f][j] - motion.q[f - 1][j]).abs() * human.fps).collect();
+        if speeds.iter().zip(&model.joints).any(|(v, joint)| *v > joint.limits.velocity_rad_per_s) {
             velocity_limit_frames.push(f);
         }
-        if fastest > cfg.joint_speed_cap_rad_s {
+        let over: Vec<usize> = (0..speeds.len()).filter(|&j| speeds[j] > cfg.joint_speed_cap_rad_s).collect();
+        if !over.is_empty() {
             over_cap_frames.push(f);
-            if !demanded(f) {
+            if over.iter().any(|&j| !demanded_at(human_fast, f, &limbs[j], cfg)) {
                 over_cap_not_demanded.push(f);
             }
         }
@@ -282,7 +365,7 @@ fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion:
         velocity_limit_frames,
         speed_cap_frames: over_cap_frames,
         speed_cap_frames_not_demanded: over_cap_not_demanded,
-        human_fast_frames: human_fast.iter().filter(|x| **x).count(),
+        human_fast_frames: human_fast.iter().filter(|x| x.iter().any(|y| *y)).count(),
         mean_iterations: fig.iterations as f64 / n as f64,
         collision_pairs_checked: pairs,
         repaired_frames: fig.repaired_frames,
@@ -308,20 +391,14 @@ fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion:
 /// foot cannot pivot, so its hip turns at that rate) or relative to its parent (the pelvis or
 /// torso frame for thighs and upper arms, the angle to the parent segment for the rest: a knee
 /// can bend at 12 rad/s while neither thigh nor shank turns at more than 6 in the world). A
-/// robot joint faster than the cap is "demanded" within ±(1 + smoothing passes) frames of one.
-fn human_fast_frames(human: &HumanMotion, targets: &HumanTargets, cfg: &RetargetSection) -> Result<Vec<bool>, RetargetError> {
-    use BodyJoint::*;
+/// robot joint faster than the cap is "demanded" within ±(1 + smoothing passes) frames of one
+/// on the segment the joint turns (`joint_segments`); the trunk is fast where the torso turns on the
+/// pelvis faster than the cap. Per frame, per segment of `CHAINS`, then the trunk.
+fn human_fast_frames(human: &HumanMotion, targets: &HumanTargets, cfg: &RetargetSection) -> Result<Vec<[bool; SEGMENTS]>, RetargetError> {
     let n = human.n_frames;
-    let chains: [(BodyJoint, BodyJoint, Option<(BodyJoint, BodyJoint)>, bool); 10] = [
-        (LeftHip, LeftKnee, None, false), (RightHip, RightKnee, None, false),
-        (LeftKnee, LeftAnkle, Some((LeftHip, LeftKnee)), false), (RightKnee, RightAnkle, Some((RightHip, RightKnee)), false),
-        (LeftAnkle, LeftToe, Some((LeftKnee, LeftAnkle)), false), (RightAnkle, RightToe, Some((RightKnee, RightAnkle)), false),
-        (LeftShoulder, LeftElbow, None, true), (RightShoulder, RightElbow, None, true),
-        (LeftElbow, LeftWrist, Some((LeftShoulder, LeftElbow)), true), (RightElbow, RightWrist, Some((RightShoulder, RightElbow)), true),
-    ];
-    let mut human_fast = vec![false; n];
+    let mut human_fast = vec![[false; SEGMENTS]; n];
     for f in 1..n {
-        for &(a, b, parent, upper) in &chains {
+        for (chain, &(a, b, parent, upper)) in CHAINS.iter().enumerate() {
             let seg = |k: usize| -> Result<Vector3<f64>, RetargetError> { Ok(require(human, k, b)? - require(human, k, a)?) };
             let (d0, d1) = (seg(f - 1)?, seg(f)?);
             if d0.norm() < 1e-9 || d1.norm() < 1e-9 {
@@ -341,9 +418,77 @@ fn human_fast_frames(human: &HumanMotion, targets: &HumanTargets, cfg: &Retarget
                 }
             };
             if rate.max(world_rate) > cfg.joint_speed_cap_rad_s {
-                human_fast[f] = true;
+                human_fast[f][chain] = true;
             }
+        }
+        // the trunk: the torso frame's turn in the pelvis frame
+        let twist = |k: usize| targets.pelvis_rotation[k].inverse() * targets.torso_rotation[k];
+        if twist(f).angle_to(&twist(f - 1)) * human.fps > cfg.joint_speed_cap_rad_s {
+            human_fast[f][TRUNK] = true;
         }
     }
     Ok(human_fast)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn g1() -> (RobotConfig, RobotModel) {
+        let paths = crate::project::ProjectPaths::discover().expect("project root");
+        let config = RobotConfig::load_named(&paths.robots_dir(), "unitree_g1").expect("G1 config loads");
+        let model = RobotModel::load(&config).expect("G1 URDF loads (run `bash scripts/setup` first)");
+        (config, model)
+    }
+
+    #[test]
+    fn each_g1_joint_answers_to_the_human_segment_it_turns() {
+        let (config, model) = g1();
+        let segments = joint_segments(&config, &model).unwrap();
+        let chain = |start: BodyJoint| CHAINS.iter().position(|c| c.0 == start).unwrap();
+        for (j, joint) in model.joints.iter().enumerate() {
+            let name = joint.name.as_str();
+            let side = if name.starts_with("left_") { "Left" } else { "Right" };
+            let part = name.trim_start_matches("left_").trim_start_matches("right_");
+            let expected = match part.split('_').next().unwrap() {
+                // the G1's shoulder yaw sits halfway down the upper arm, nearer the elbow: it
+                // twists the upper arm, which swings the bent forearm
+                "shoulder" if part.starts_with("shoulder_yaw") => Some("Elbow"),
+                "hip" => Some("Hip"),
+                "knee" => Some("Knee"),
+                "ankle" => Some("Ankle"),
+                "shoulder" => Some("Shoulder"),
+                "elbow" | "wrist" => Some("Elbow"),
+                "waist" => None,
+                other => panic!("unexpected joint {other}"),
+            };
+            let want = match expected {
+                Some(start) => chain(*BodyJoint::ALL.iter().find(|b| format!("{b:?}") == format!("{side}{start}")).unwrap()),
+                None => TRUNK,
+            };
+            let got: Vec<usize> = (0..SEGMENTS).filter(|&s| segments[j][s]).collect();
+            assert_eq!(got, vec![want], "{name}");
+        }
+    }
+
+    #[test]
+    fn a_fast_arm_does_not_lift_the_speed_cap_off_the_legs() {
+        let (config, model) = g1();
+        let cfg = RetargetSection::default();
+        let segments = joint_segments(&config, &model).unwrap();
+        // 10 frames; the left forearm turns faster than the cap in frame 5
+        let mut fast = vec![[false; SEGMENTS]; 10];
+        fast[5][CHAINS.iter().position(|c| c.0 == BodyJoint::LeftElbow).unwrap()] = true;
+        let boxes = speed_boxes(&model, &fast, &segments, &cfg);
+        let speed = |f: usize, name: &str| boxes[f].as_ref().unwrap()[model.joints.iter().position(|j| j.name == name).unwrap()];
+        let cap = cfg.joint_speed_cap_rad_s;
+        for name in ["left_hip_pitch_joint", "right_knee_joint", "waist_yaw_joint", "right_elbow_joint", "left_shoulder_pitch_joint"] {
+            assert!((speed(5, name) - cap).abs() < 1e-12, "{name} freed by the left forearm");
+        }
+        for name in ["left_elbow_joint", "left_wrist_roll_joint"] {
+            assert!(speed(5, name) > cap, "{name} capped though its forearm is fast");
+        }
+        // a frame far from the fast one caps the forearm too
+        assert!((speed(9, "left_elbow_joint") - cap).abs() < 1e-12);
+    }
 }
