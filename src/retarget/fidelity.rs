@@ -76,6 +76,11 @@ pub struct Fidelity {
     /// `jerk_ratio` it compares like with like (the G1 has six links per hand, the human one
     /// wrist, and the extremities carry the most jerk).
     pub jerk_ratio_matched: f64,
+    /// The `jerk_ratio` a robot would read whose every link moved with the jerk of the nearest
+    /// correspondence's scaled target (nearest at the first frame): what the G1's mix of links
+    /// (seven per hand beyond the elbow, eight per foot) alone makes of the human's jerk. A
+    /// `jerk_ratio` near this is the link mix, not the retargeting.
+    pub jerk_ratio_link_mix: f64,
 }
 
 /// One correspondence to measure: a point on a robot link and its human target per frame.
@@ -107,9 +112,14 @@ pub fn measure(input: &FidelityInput) -> Result<Fidelity, RetargetError> {
     let mut position_error_mm = BTreeMap::new();
     let mut jerk_ratio_by_link = BTreeMap::new();
     let (mut robot_jerk_sum, mut target_jerk_sum) = (0.0, 0.0);
+    // (each point at the first frame, its target's jerk)
+    let mut point_jerks: Vec<(Vector3<f64>, f64)> = Vec::with_capacity(input.points.len());
     for p in input.points {
         let at: Vec<Vector3<f64>> = (0..n).map(|f| (links[f][p.link] * Point3::from(p.point_in_link)).coords).collect();
         let target_jerk = mean_jerk(std::slice::from_ref(&p.human_target_in_world), fps);
+        if let Some(first) = at.first() {
+            point_jerks.push((*first, target_jerk));
+        }
         let robot_jerk = mean_jerk(&[at], fps);
         robot_jerk_sum += robot_jerk;
         target_jerk_sum += target_jerk;
@@ -123,6 +133,12 @@ pub fn measure(input: &FidelityInput) -> Result<Fidelity, RetargetError> {
         BodyJoint::ALL.iter().filter_map(|j| (0..n).map(|f| input.human.canonical_position(f, *j)).collect::<Option<Vec<_>>>()).collect();
     let robot_links: Vec<Vec<Vector3<f64>>> = (0..input.model.links.len()).map(|l| (0..n).map(|f| links[f][l].translation.vector).collect()).collect();
     let human_jerk = mean_jerk(&human_joints, fps);
+    let link_mix_jerk = if n == 0 || point_jerks.is_empty() {
+        0.0
+    } else {
+        let nearest = |at: &Vector3<f64>| point_jerks.iter().min_by(|a, b| (a.0 - at).norm().total_cmp(&(b.0 - at).norm())).map_or(0.0, |p| p.1);
+        links[0].iter().map(|l| nearest(&l.translation.vector)).sum::<f64>() / links[0].len() as f64
+    };
     let robot_acc = accelerations_g(root, fps, 1.0);
     let human_acc = accelerations_g(input.human_pelvis, fps, input.scale);
     let (robot_max_frame, robot_max_g) = arg_max(&robot_acc);
@@ -144,6 +160,7 @@ pub fn measure(input: &FidelityInput) -> Result<Fidelity, RetargetError> {
         jerk_ratio_by_link,
         jerk_ratio_matched: robot_jerk_sum / target_jerk_sum,
         jerk_ratio: if human_jerk > 0.0 { mean_jerk(&robot_links, fps) / (s * human_jerk) } else { f64::NAN },
+        jerk_ratio_link_mix: if human_jerk > 0.0 { link_mix_jerk / (s * human_jerk) } else { f64::NAN },
     })
 }
 
