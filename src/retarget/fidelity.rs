@@ -133,12 +133,7 @@ pub fn measure(input: &FidelityInput) -> Result<Fidelity, RetargetError> {
         BodyJoint::ALL.iter().filter_map(|j| (0..n).map(|f| input.human.canonical_position(f, *j)).collect::<Option<Vec<_>>>()).collect();
     let robot_links: Vec<Vec<Vector3<f64>>> = (0..input.model.links.len()).map(|l| (0..n).map(|f| links[f][l].translation.vector).collect()).collect();
     let human_jerk = mean_jerk(&human_joints, fps);
-    let link_mix_jerk = if n == 0 || point_jerks.is_empty() {
-        0.0
-    } else {
-        let nearest = |at: &Vector3<f64>| point_jerks.iter().min_by(|a, b| (a.0 - at).norm().total_cmp(&(b.0 - at).norm())).map_or(0.0, |p| p.1);
-        links[0].iter().map(|l| nearest(&l.translation.vector)).sum::<f64>() / links[0].len() as f64
-    };
+    let link_mix_jerk = links.first().map_or(0.0, |first| link_mix_jerk(&first.iter().map(|l| l.translation.vector).collect::<Vec<_>>(), &point_jerks));
     let robot_acc = accelerations_g(root, fps, 1.0);
     let human_acc = accelerations_g(input.human_pelvis, fps, input.scale);
     let (robot_max_frame, robot_max_g) = arg_max(&robot_acc);
@@ -204,6 +199,17 @@ pub fn accelerations_g(p: &[Vector3<f64>], fps: f64, scale: f64) -> Vec<f64> {
     (0..n).map(|f| if f == 0 || f + 1 >= n { 0.0 } else { (p[f + 1] - 2.0 * p[f] + p[f - 1]).norm() * fps * fps * scale / G }).collect()
 }
 
+/// Mean over `links` (positions) of the jerk of the nearest of `points` (position, jerk): the
+/// jerk a robot would have whose every link moved like its nearest correspondence. 0 without
+/// links or points.
+fn link_mix_jerk(links: &[Vector3<f64>], points: &[(Vector3<f64>, f64)]) -> f64 {
+    if links.is_empty() || points.is_empty() {
+        return 0.0;
+    }
+    let nearest = |at: &Vector3<f64>| points.iter().min_by(|a, b| (a.0 - at).norm().total_cmp(&(b.0 - at).norm())).map_or(0.0, |p| p.1);
+    links.iter().map(nearest).sum::<f64>() / links.len() as f64
+}
+
 /// Mean over points and frames of |third difference| × fps³ (m/s³).
 fn mean_jerk(tracks: &[Vec<Vector3<f64>>], fps: f64) -> f64 {
     let (mut sum, mut count) = (0.0, 0usize);
@@ -250,6 +256,16 @@ mod tests {
         let j = root_jumps(&robot, &human, 0.75);
         assert_eq!(j.frames, vec![20]);
         assert!((j.worst_beyond_human_mm - 100.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_link_mix_weighs_each_correspondence_by_the_links_nearest_it() {
+        // a hand point (jerk 30) with five links around it, a pelvis point (jerk 2) with two
+        let points = [(Vector3::new(0.5, 0.0, 1.0), 30.0), (Vector3::new(0.0, 0.0, 0.8), 2.0)];
+        let links: Vec<Vector3<f64>> = (0..5).map(|k| Vector3::new(0.5 + 0.02 * k as f64, 0.0, 1.0)).chain([Vector3::new(0.0, 0.0, 0.8), Vector3::new(0.05, 0.0, 0.75)]).collect();
+        assert!((link_mix_jerk(&links, &points) - (5.0 * 30.0 + 2.0 * 2.0) / 7.0).abs() < 1e-12);
+        assert_eq!(link_mix_jerk(&[], &points), 0.0);
+        assert_eq!(link_mix_jerk(&links, &[]), 0.0);
     }
 
     #[test]
