@@ -104,10 +104,11 @@ fn plant(human: &[FootPose], sole_heading: &[f64], roll: &[f64], a: usize, e: us
 
 /// Heel → toe headings with each rolling frame's replaced by its nearest flat frame's: a foot
 /// standing up on its toe has a steep heel → toe line whose heading is noise (the reconstructed
-/// run's push-off read a 27° turn, a pivot that slid the sole). Unchanged when no frame is flat.
+/// run's push-off read a 27° turn, a pivot that slid the sole). Unchanged when no frame is flat
+/// or none rolls.
 fn flat_headings(headings: &[f64], roll: &[f64]) -> Vec<f64> {
     let flat: Vec<usize> = (0..roll.len()).filter(|&i| roll[i] == 0.0).collect();
-    if flat.is_empty() {
+    if flat.is_empty() || flat.len() == roll.len() {
         return headings.to_vec();
     }
     (0..headings.len()).map(|i| headings[*flat.iter().min_by_key(|&&k| k.abs_diff(i)).unwrap_or(&i)]).collect()
@@ -323,7 +324,7 @@ impl FootPlan {
                 *d = (*d).min(c - f);
             }
         }
-        let weight_share: Vec<f64> = to_contact
+        let weight_share = to_contact
             .iter()
             .map(|&d| {
                 let t = (1.0 - d as f64 / (b + 1) as f64).clamp(0.0, 1.0);

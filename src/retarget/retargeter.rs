@@ -43,8 +43,9 @@ pub struct RetargetStats {
     /// keeps this empty; it is measured, not assumed).
     pub velocity_limit_frames: Vec<usize>,
     /// Frames where some joint moves faster than `retarget.joint_speed_cap_rad_s`, and those of
-    /// them where such a joint's limbs have no human segment turning that fast (in the world or
-    /// relative to its parent) within ±(1 + smoothing passes) frames (not demanded by the human).
+    /// them where the human segment such a joint turns (`joint_segments`) does not turn that fast
+    /// (in the world or relative to its parent) within ±(1 + smoothing passes) frames (not
+    /// demanded by the human).
     pub speed_cap_frames: Vec<usize>,
     pub speed_cap_frames_not_demanded: Vec<usize>,
     /// Frames where a human limb segment turns faster than the cap, in the world or relative to its parent.
@@ -126,10 +127,10 @@ pub fn run_with_contacts(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, rob
         .map(|foot| Ok((model.link_id(&foot.body)?, if foot.side == robot.feet[0].side { 1.0 } else { -1.0 })))
         .collect::<Result<_, RetargetError>>()?;
     let mut solver = FrameSolver::new(model, &dims, cfg, collision, robot.standing_q()?, foot_links.clone());
+    let segments = joint_segments(robot, model)?;
     let setup_s = t0.elapsed().as_secs_f64();
     let t_loop = Instant::now();
-    let limbs = joint_segments(robot, model)?;
-    let speeds = speed_boxes(model, &human_fast, &limbs, cfg);
+    let speeds = speed_boxes(model, &human_fast, &segments, cfg);
     let (solved, mut loop_figures) = solve_frames(&mut solver, &plan, &speeds, human.fps, model, cfg)?;
     // ---- smoothing, the feet put back on their plan
     let (motion, kept) = motion_smoother::smooth(&solved, &plan, model, &dims, solver.collision(), &foot_links, &speeds, cfg)?;
@@ -137,7 +138,7 @@ pub fn run_with_contacts(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, rob
     let per_frame_loop_s = t_loop.elapsed().as_secs_f64();
     // ---- figures
     let pairs = solver.collision().pair_count();
-    let stats = figures(human, &targets, &plan, &motion, model, cfg, (&human_fast, &limbs), loop_figures, pairs, (t0, setup_s, per_frame_loop_s))?;
+    let stats = figures(human, &targets, &plan, &motion, model, cfg, (&human_fast, &segments), loop_figures, pairs, (t0, setup_s, per_frame_loop_s))?;
     let human_contact = [0, 1].map(|i| targets.feet[i].in_contact.clone());
     Ok(RetargetOutput { motion, stats, human_contact })
 }
@@ -168,13 +169,13 @@ const CHAINS: [(BodyJoint, BodyJoint, Option<(BodyJoint, BodyJoint)>, bool); 10]
 const SEGMENTS: usize = 11;
 const TRUNK: usize = 10;
 
-/// Per robot joint, the human segment it turns: on the path to a limb's end link (the robot
-/// config's correspondence of a `LIMB_ENDS` joint), the limb segment whose start joint's
-/// correspondence link stands nearest the joint in the standing pose (a hip joint the thigh, the
-/// knee the shank, an ankle joint the foot, a wrist joint the forearm); a joint above both arms
-/// (the waist) the trunk, whose demand is the torso's turn on the pelvis; a joint on no limb's
-/// path (none on the G1) counts as on every segment.
-fn joint_segments(robot: &RobotConfig, model: &RobotModel) -> Result<Vec<[bool; SEGMENTS]>, RetargetError> {
+/// Per robot joint, the human segment it turns (an index into `human_fast_frames`' flags): on
+/// the path to a limb's end link (the robot config's correspondence of a `LIMB_ENDS` joint), the
+/// limb segment whose start joint's correspondence link stands nearest the joint in the standing
+/// pose (a hip joint the thigh, the knee the shank, an ankle joint the foot, a wrist joint the
+/// forearm); a joint above both arms (the waist) the trunk, whose demand is the torso's turn on
+/// the pelvis; `None` (any segment) for a joint on no limb's path (none on the G1).
+fn joint_segments(robot: &RobotConfig, model: &RobotModel) -> Result<Vec<Option<usize>>, RetargetError> {
     let standing = model.forward_kinematics(&nalgebra::Isometry3::identity(), &robot.standing_q()?)?;
     let link_of = |j: BodyJoint| -> Result<Option<usize>, RetargetError> {
         robot.retarget.correspondences.iter().find(|c| c.human == j.name()).map(|c| model.link_id(&c.link)).transpose().map_err(Into::into)
@@ -191,38 +192,38 @@ fn joint_segments(robot: &RobotConfig, model: &RobotModel) -> Result<Vec<[bool; 
     }
     let mut out = Vec::with_capacity(model.joints.len());
     for (j, on) in limbs.iter().enumerate() {
-        let mut seg = [false; SEGMENTS];
         if on[2] && on[3] {
-            seg[TRUNK] = true;
-        } else if let Some(limb) = on.iter().position(|x| *x) {
-            let at = standing[model.joints[j].link].translation.vector;
-            let mut best: Option<(f64, usize)> = None;
-            for &c in &LIMB_ENDS[limb].1 {
-                if let Some(l) = link_of(CHAINS[c].0)? {
-                    let d = (standing[l].translation.vector - at).norm();
-                    if best.is_none_or(|b| d < b.0) {
-                        best = Some((d, c));
-                    }
+            out.push(Some(TRUNK));
+            continue;
+        }
+        let Some(limb) = on.iter().position(|x| *x) else {
+            out.push(None);
+            continue;
+        };
+        let at = standing[model.joints[j].link].translation.vector;
+        let mut best: Option<(f64, usize)> = None;
+        for &c in &LIMB_ENDS[limb].1 {
+            if let Some(l) = link_of(CHAINS[c].0)? {
+                let d = (standing[l].translation.vector - at).norm();
+                if best.is_none_or(|b| d < b.0) {
+                    best = Some((d, c));
                 }
             }
-            match best {
-                Some((_, c)) => seg[c] = true,
-                None => seg = [true; SEGMENTS],
-            }
-        } else {
-            seg = [true; SEGMENTS];
         }
-        out.push(seg);
+        out.push(best.map(|(_, c)| c));
     }
     Ok(out)
 }
 
-/// Whether a human segment among `limbs` turns faster than the speed cap within ±(1 + smoothing
-/// passes) frames of frame `f` (each smoothing pass mixes a frame's joint step with its
-/// neighbours').
-fn demanded_at(human_fast: &[[bool; SEGMENTS]], f: usize, limbs: &[bool; SEGMENTS], cfg: &RetargetSection) -> bool {
+/// Whether the human `segment` (any, for `None`) turns faster than the speed cap within
+/// ±(1 + smoothing passes) frames of frame `f` (each smoothing pass mixes a frame's joint step
+/// with its neighbours').
+fn demanded_at(human_fast: &[[bool; SEGMENTS]], f: usize, segment: Option<usize>, cfg: &RetargetSection) -> bool {
     let reach = 1 + cfg.smoothing_passes;
-    (f.saturating_sub(reach)..=(f + reach).min(human_fast.len() - 1)).any(|k| (0..SEGMENTS).any(|l| limbs[l] && human_fast[k][l]))
+    (f.saturating_sub(reach)..=(f + reach).min(human_fast.len() - 1)).any(|k| match segment {
+        Some(s) => human_fast[k][s],
+        None => human_fast[k].iter().any(|x| *x),
+    })
 }
 
 /// Each frame's joint speed box (rad/s; none on the first frame): the URDF velocity limits, and
@@ -230,11 +231,11 @@ fn demanded_at(human_fast: &[[bool; SEGMENTS]], f: usize, limbs: &[bool; SEGMENT
 /// whip or a foot's flick does not free a hip to snap: the reconstructed spinning kick's kicking
 /// hip flipped 1.07 rad in one frame while the human's thigh turned 0.12, free because a wrist
 /// was fast).
-fn speed_boxes(model: &RobotModel, human_fast: &[[bool; SEGMENTS]], limbs: &[[bool; SEGMENTS]], cfg: &RetargetSection) -> Vec<Option<Vec<f64>>> {
+fn speed_boxes(model: &RobotModel, human_fast: &[[bool; SEGMENTS]], segments: &[Option<usize>], cfg: &RetargetSection) -> Vec<Option<Vec<f64>>> {
     let limits: Vec<f64> = model.joints.iter().map(|j| j.limits.velocity_rad_per_s).collect();
     (0..human_fast.len())
         .map(|f| {
-            (f > 0).then(|| limits.iter().zip(limbs).map(|(&v, l)| if cfg.cap_joint_speed && !demanded_at(human_fast, f, l, cfg) { v.min(cfg.joint_speed_cap_rad_s) } else { v }).collect())
+            (f > 0).then(|| limits.iter().zip(segments).map(|(&v, &seg)| if cfg.cap_joint_speed && !demanded_at(human_fast, f, seg, cfg) { v.min(cfg.joint_speed_cap_rad_s) } else { v }).collect())
         })
         .collect()
 }
@@ -313,11 +314,10 @@ fn solve_frames(solver: &mut FrameSolver, plan: &TaskPlan, speeds: &[Option<Vec<
 /// The stage's own figures: joint speeds against the limits and the cap, the human's sliding,
 /// fidelity to the human, and what the loop gathered.
 #[allow(clippy::too_many_arguments)]
-fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion: &RobotMotion, model: &RobotModel, cfg: &RetargetSection, (human_fast, limbs): (&[[bool; SEGMENTS]], &[[bool; SEGMENTS]]), fig: LoopFigures, pairs: usize, (t0, setup_s, per_frame_loop_s): (Instant, f64, f64)) -> Result<RetargetStats, RetargetError> {
+fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion: &RobotMotion, model: &RobotModel, cfg: &RetargetSection, (human_fast, segments): (&[[bool; SEGMENTS]], &[Option<usize>]), fig: LoopFigures, pairs: usize, (t0, setup_s, per_frame_loop_s): (Instant, f64, f64)) -> Result<RetargetStats, RetargetError> {
     use BodyJoint::*;
     let n = motion.n_frames();
     let s = plan.scale;
-
     // one pass over the joint speeds: URDF velocity limits and the cap
     let mut over_cap_frames = Vec::new();
     let mut over_cap_not_demanded = Vec::new();
@@ -330,7 +330,7 @@ fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion:
         let over: Vec<usize> = (0..speeds.len()).filter(|&j| speeds[j] > cfg.joint_speed_cap_rad_s).collect();
         if !over.is_empty() {
             over_cap_frames.push(f);
-            if over.iter().any(|&j| !demanded_at(human_fast, f, &limbs[j], cfg)) {
+            if over.iter().any(|&j| !demanded_at(human_fast, f, segments[j], cfg)) {
                 over_cap_not_demanded.push(f);
             }
         }
@@ -466,8 +466,7 @@ mod tests {
                 Some(start) => chain(*BodyJoint::ALL.iter().find(|b| format!("{b:?}") == format!("{side}{start}")).unwrap()),
                 None => TRUNK,
             };
-            let got: Vec<usize> = (0..SEGMENTS).filter(|&s| segments[j][s]).collect();
-            assert_eq!(got, vec![want], "{name}");
+            assert_eq!(segments[j], Some(want), "{name}");
         }
     }
 
