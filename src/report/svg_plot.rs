@@ -41,7 +41,7 @@ fn draw_lines(root: &DrawingArea<SVGBackend, plotters::coord::Shift>, title: &st
     if !lo.is_finite() {
         (lo, hi) = (0.0, 1.0);
     }
-    let pad = ((hi - lo) * 0.08).max(1e-6);
+    let pad = y_pad(lo, hi);
     let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 16))
         .margin(8)
@@ -82,6 +82,15 @@ fn draw_lines(root: &DrawingArea<SVGBackend, plotters::coord::Shift>, title: &st
     Ok(())
 }
 
+/// Padding around the y range [lo, hi]: 8 % of it, and at least 5 % of the larger magnitude (or
+/// 0.05) so that a constant curve still gets ticks that read differently.
+fn y_pad(lo: f64, hi: f64) -> f64 {
+    ((hi - lo) * 0.08).max(0.05 * lo.abs().max(hi.abs()).max(1.0))
+}
+
+/// Colours of the contact strip's row pairs: the palette without its red, which marks disagreement.
+const STRIP_COLORS: [RGBColor; 4] = [PALETTE[0], PALETTE[2], PALETTE[3], PALETTE[4]];
+
 /// Rows of on/off states over frames (e.g. each foot's contact in MuJoCo and in rapier): a
 /// filled cell where on; cells where paired rows (0/1, 2/3, …) disagree are marked red below.
 pub fn contact_strip(title: &str, fps: f64, rows: &[(String, Vec<bool>)]) -> String {
@@ -117,7 +126,7 @@ fn draw_strip(root: &DrawingArea<SVGBackend, plotters::coord::Shift>, title: &st
         .draw()?;
     for (r, (_, on)) in rows.iter().enumerate() {
         let y = (rows.len() - 1 - r) as f64;
-        let color = PALETTE[(r / 2) % PALETTE.len()];
+        let color = STRIP_COLORS[(r / 2) % STRIP_COLORS.len()];
         chart.draw_series(on.iter().enumerate().filter(|(_, o)| **o).map(|(f, _)| Rectangle::new([(f as f64 * dt, y + 0.15), ((f + 1) as f64 * dt, y + 0.85)], color.filled())))?;
         if r % 2 == 1 {
             let other = &rows[r - 1].1;
@@ -182,6 +191,24 @@ mod tests {
         // two polylines in the curve's colour and width for the two runs (the legend's is wider)
         assert_eq!(svg.matches("stroke=\"#1F77B4\" stroke-width=\"1\"").count(), 2, "{svg}");
         assert!(svg.contains("\nlimit 3.5\n") && svg.contains("\nleft\n"));
+    }
+
+    #[test]
+    fn a_constant_curve_gets_y_ticks_that_read_differently() {
+        let v = [1.0; 10];
+        let svg = line_chart("p", "p", 30.0, &[Curve { label: "left".into(), values: &v, color: PALETTE[0] }], None);
+        let ticks: std::collections::BTreeSet<&str> = svg.split('\n').map(str::trim).filter(|t| t.parse::<f64>().is_ok()).collect();
+        // the x axis has its own ticks; the y axis must add at least three distinct values around 1
+        let around_one = ticks.iter().filter(|t| (t.parse::<f64>().unwrap() - 1.0).abs() < 0.2).count();
+        assert!(around_one >= 3, "{ticks:?}");
+    }
+
+    #[test]
+    fn a_strip_never_fills_a_contact_cell_in_the_disagreement_red() {
+        let rows: Vec<(String, Vec<bool>)> = (0..8).map(|r| (format!("row {r}"), vec![true, true])).collect();
+        let svg = contact_strip("contacts", 30.0, &rows);
+        assert_eq!(svg.matches("fill=\"#FF0000\"").count(), 0);
+        assert_eq!(svg.matches("fill=\"#D62728\"").count(), 0, "a pair's cells drawn in the palette's red");
     }
 
     #[test]
