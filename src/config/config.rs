@@ -165,6 +165,14 @@ pub struct GroundSection {
     /// Between contacts a heel or toe follows its seen path shifted by the holds' offsets, each
     /// faded over this time (s; default 0.25: a walk's swing) instead of snapping back.
     pub foot_lock_spread_s: f64,
+    /// A contact whose point goes from one place to another at least this far away within
+    /// `foot_lock_step_s` is two contacts with a step between them (m; default 0.10: a stance
+    /// point seen from video wanders ±8 cm, slowly; a shuffle step or a pivot moves its heel or
+    /// toe 15–30 cm in a few frames while barely lifting it). 0 = never split.
+    pub foot_lock_step_m: f64,
+    /// The longest a step may take to count as one (s; default 0.5: a quick re-placement of the
+    /// foot; a slower move is the estimate drifting).
+    pub foot_lock_step_s: f64,
 }
 
 /// The sliding-window smoother (src/smooth/, docs/world_motion.md): weights of its energy,
@@ -258,6 +266,8 @@ impl Default for GroundSection {
             foot_lock_threshold: 0.5,
             foot_lock_switch_cost: 4.0,
             foot_lock_spread_s: 0.25,
+            foot_lock_step_m: 0.1,
+            foot_lock_step_s: 0.5,
         }
     }
 }

@@ -4,6 +4,8 @@
 //! Per point (heel, toe): contact runs are the cheapest contact/free segmentation of the
 //! likelihood w = exp(−d²/2σ_h²)·exp(−v²/2σ_v²) of the foot's lowest point d and the point's
 //! own speed v (`contact_frames`; w, not the softmaxed p, so both feet of a double stance lock).
+//! A run whose point moves quickly from one place to another well clear of its wander is split
+//! there (`split_steps`): a shuffle step or a pivot that barely lifts the foot.
 //! In a run the point goes to the run's mean position (3D); between runs it keeps the runs'
 //! end offsets, faded over the gap (`offsets`), so it never snaps back. The ankle is held the
 //! same way while the foot is flat (heel and toe down), so a planted foot keeps one shape; a
@@ -26,6 +28,9 @@ pub struct FootLockSettings {
     pub switch_cost: f64,
     /// Time over which a hold's offset fades out after a contact and in before one (s).
     pub spread_s: f64,
+    /// Holds at least this far apart, joined within `step_s`, are two contacts (m; 0 = never split).
+    pub step_m: f64,
+    pub step_s: f64,
 }
 
 /// What locking did to one motion.
@@ -126,7 +131,105 @@ fn contact_frames(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootL
             contact_cost(contact_likelihood(sole_z[f].max(0.0), speed, cfg.sigma_h_m, cfg.sigma_v_m_per_s), cfg.threshold)
         })
         .collect();
-    segment(&cost_in, 0.0, cfg.switch_cost)
+    let mut contact = segment(&cost_in, 0.0, cfg.switch_cost);
+    let max_step_frames = (cfg.step_s * fps).round() as usize;
+    for (a, b) in runs(&contact) {
+        split_steps(points, &mut contact, a, b, cfg.step_m, max_step_frames);
+    }
+    contact
+}
+
+/// The contact runs of `contact` as [start, end) frame ranges.
+fn runs(contact: &[bool]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut f = 0;
+    while f < contact.len() {
+        if !contact[f] {
+            f += 1;
+            continue;
+        }
+        let start = f;
+        while f < contact.len() && contact[f] {
+            f += 1;
+        }
+        out.push((start, f));
+    }
+    out
+}
+
+/// How many times the points' RMS wander about their holds two holds must stand apart.
+const STEP_SEPARATION: f64 = 3.0;
+
+/// The holds beside a step are measured over this many step lengths on each side.
+const STEP_WINDOW: usize = 2;
+
+fn hold_xy(points: &[Vector3<f64>], a: usize, b: usize) -> nalgebra::Vector2<f64> {
+    points[a..b].iter().map(|p| p.xy()).sum::<nalgebra::Vector2<f64>>() / (b - a) as f64
+}
+
+/// Frames a hold must last on each side of a step.
+const MIN_HOLD_FRAMES: usize = 3;
+
+/// Splits the contact run [a, b) at its steps, recursively: the split k that best separates
+/// the run into two holds (largest n₁n₂/n·|μ₁ − μ₂|², horizontal) is a step when the holds are
+/// at least `step_m` apart and the point crosses from a quarter to three quarters of the way
+/// within `max_step_frames`; the crossing frames become free. A slow drift across the same
+/// distance is the estimate's bias, not a step, and stays one contact.
+fn split_steps(points: &[Vector3<f64>], contact: &mut [bool], a: usize, b: usize, step_m: f64, max_step_frames: usize) {
+    if step_m <= 0.0 || b - a < 2 * MIN_HOLD_FRAMES + 1 {
+        return;
+    }
+    let xy = |f: usize| points[f].xy();
+    let total: nalgebra::Vector2<f64> = (a..b).map(xy).sum();
+    let n = (b - a) as f64;
+    let (mut best, mut best_k, mut head) = (0.0, 0, nalgebra::Vector2::zeros());
+    for k in a + 1..b {
+        head += xy(k - 1);
+        let (n1, n2) = ((k - a) as f64, (b - k) as f64);
+        if k - a < MIN_HOLD_FRAMES || b - k < MIN_HOLD_FRAMES {
+            continue;
+        }
+        let gain = n1 * n2 / n * (head / n1 - (total - head) / n2).norm_squared();
+        if gain > best {
+            (best, best_k) = (gain, k);
+        }
+    }
+    if best_k == 0 {
+        return;
+    }
+    let k = best_k;
+    let mu1 = (a..k).map(xy).sum::<nalgebra::Vector2<f64>>() / (k - a) as f64;
+    let mu2 = (k..b).map(xy).sum::<nalgebra::Vector2<f64>>() / (b - k) as f64;
+    let d = (mu2 - mu1).norm();
+    if d < step_m {
+        return;
+    }
+    // the crossing: back from k while past a quarter of the way, on from k until three quarters
+    let along = |f: usize| (xy(f) - mu1).dot(&(mu2 - mu1)) / (d * d);
+    let (mut first, mut end) = (k, k);
+    while first > a && along(first - 1) > 0.25 {
+        first -= 1;
+    }
+    while end < b && along(end) < 0.75 {
+        end += 1;
+    }
+    if end == first {
+        end = first + 1;
+    }
+    if end - first > max_step_frames || first - a < MIN_HOLD_FRAMES || b - end < MIN_HOLD_FRAMES {
+        return;
+    }
+    // the holds next to the step (up to a step's own length on each side: a long run may hold
+    // other steps) must stand clear of the point's wander about them
+    let (a1, b2) = (first.saturating_sub(STEP_WINDOW * max_step_frames).max(a), (end + STEP_WINDOW * max_step_frames).min(b));
+    let (h1, h2) = (hold_xy(points, a1, first), hold_xy(points, end, b2));
+    let spread = (((a1..first).map(|f| (xy(f) - h1).norm_squared()).sum::<f64>() + (end..b2).map(|f| (xy(f) - h2).norm_squared()).sum::<f64>()) / (first - a1 + b2 - end) as f64).sqrt();
+    if (h2 - h1).norm() < STEP_SEPARATION * spread {
+        return;
+    }
+    contact[first..end].iter_mut().for_each(|c| *c = false);
+    split_steps(points, contact, a, first, step_m, max_step_frames);
+    split_steps(points, contact, end, b, step_m, max_step_frames);
 }
 
 /// The likelihood above which a frame's evidence stops growing (its odds 49:1): a 4-nat switch
@@ -190,19 +293,7 @@ fn segment(cost_in: &[f64], cost_out: f64, switch: f64) -> Vec<bool> {
 /// one hold's offset to the next; a long one follows the point as seen in its middle).
 fn offsets(points: &[Vector3<f64>], contact: &[bool], spread_frames: usize) -> Vec<Vector3<f64>> {
     let n = points.len();
-    let mut runs: Vec<(usize, usize)> = Vec::new();
-    let mut f = 0;
-    while f < n {
-        if !contact[f] {
-            f += 1;
-            continue;
-        }
-        let start = f;
-        while f < n && contact[f] {
-            f += 1;
-        }
-        runs.push((start, f));
-    }
+    let runs = runs(contact);
     let mut out = vec![Vector3::zeros(); n];
     // (offset at the run's first frame, at its last)
     let mut ends = Vec::with_capacity(runs.len());
@@ -293,7 +384,7 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
 mod tests {
     use super::*;
 
-    const SETTINGS: FootLockSettings = FootLockSettings { sigma_h_m: 0.05, sigma_v_m_per_s: 1.0, threshold: 0.5, switch_cost: 4.0, spread_s: 0.25 };
+    const SETTINGS: FootLockSettings = FootLockSettings { sigma_h_m: 0.05, sigma_v_m_per_s: 1.0, threshold: 0.5, switch_cost: 4.0, spread_s: 0.25, step_m: 0.1, step_s: 0.5 };
 
     /// Lifts the left foot by `dz` on every frame.
     fn lift_left(m: &mut HumanMotion, dz: f64) {
@@ -387,6 +478,38 @@ mod tests {
         // the cost is continuous at the threshold and grows no further past the firm likelihood
         assert!(contact_cost(t - 1e-12, t).abs() < 1e-9 && contact_cost(t + 1e-12, t).abs() < 1e-9);
         assert_eq!(contact_cost(0.99, t), contact_cost(FIRM_LIKELIHOOD, t));
+    }
+
+    /// A point on the floor at x(f), with a ±`wobble` m zig-zag along y (an estimate's jitter).
+    fn floor_path(x: impl Fn(usize) -> f64, n: usize, wobble: f64) -> Vec<Vector3<f64>> {
+        (0..n).map(|f| Vector3::new(x(f), if f % 2 == 0 { wobble } else { -wobble }, 0.0)).collect()
+    }
+
+    #[test]
+    fn a_quick_shuffle_step_that_barely_lifts_the_foot_splits_its_contact_in_two() {
+        // 30 frames still, 25 cm in 4 frames along the floor (1.9 m/s), 30 frames still: the
+        // speed alone (w ≈ 0.17) costs ≈ 1.1 nats a frame, too little to pay two switches
+        let x = |f: usize| 0.25 * ((f as f64 - 29.0) / 5.0).clamp(0.0, 1.0);
+        let points = floor_path(x, 64, 0.01);
+        let contact = contact_frames(&points, &vec![0.0; 64], 30.0, &SETTINGS);
+        let without = contact_frames(&points, &vec![0.0; 64], 30.0, &FootLockSettings { step_m: 0.0, ..SETTINGS });
+        assert!(without.iter().all(|c| *c), "the step was already seen by its speed: {without:?}");
+        assert_eq!(runs(&contact).len(), 2, "{contact:?}");
+        // the free frames are the crossing, and both holds keep their still frames
+        let free: Vec<usize> = (0..64).filter(|f| !contact[*f]).collect();
+        assert!(free.iter().all(|f| (30..34).contains(f)), "free frames {free:?}");
+        assert!(contact[..30].iter().all(|c| *c) && contact[34..].iter().all(|c| *c));
+    }
+
+    #[test]
+    fn a_slow_drift_of_the_same_length_stays_one_contact() {
+        // the same 25 cm over 2 s: an estimate's bias drifting, not a step
+        let points = floor_path(|f| 0.25 * f as f64 / 63.0, 64, 0.01);
+        let contact = contact_frames(&points, &vec![0.0; 64], 30.0, &SETTINGS);
+        assert!(contact.iter().all(|c| *c), "{contact:?}");
+        // and a quick 6 cm shift is wander, below the step's 10 cm
+        let points = floor_path(|f| 0.06 * ((f as f64 - 29.0) / 5.0).clamp(0.0, 1.0), 64, 0.01);
+        assert!(contact_frames(&points, &vec![0.0; 64], 30.0, &SETTINGS).iter().all(|c| *c));
     }
 
     #[test]

@@ -79,7 +79,7 @@ pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, sour
             }
         }
         if cfg.foot_lock {
-            let settings = super::FootLockSettings { sigma_h_m: cfg.foot_lock_sigma_m, sigma_v_m_per_s: cfg.contact_speed_sigma_m_per_s, threshold: cfg.foot_lock_threshold, switch_cost: cfg.foot_lock_switch_cost, spread_s: cfg.foot_lock_spread_s };
+            let settings = super::FootLockSettings { sigma_h_m: cfg.foot_lock_sigma_m, sigma_v_m_per_s: cfg.contact_speed_sigma_m_per_s, threshold: cfg.foot_lock_threshold, switch_cost: cfg.foot_lock_switch_cost, spread_s: cfg.foot_lock_spread_s, step_m: cfg.foot_lock_step_m, step_s: cfg.foot_lock_step_s };
             super::lock_feet(&mut motion, &settings);
         }
         people.push(WorldPerson {
