@@ -95,9 +95,10 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, observations: Op
             mimic::recon::observe(&truth, &camera, &config.recon, seed).write(&dir.join(format!("{name}.observations.npz")))?;
         }
         let dp = &row.degradation;
+        let c = &row.camera;
         println!(
-            "{name}: degradation slow RMS trunk/legs/arms {:.0}/{:.0}/{:.0} mm, fast {:.0}/{:.0}/{:.0} mm, bone-length CV {:.1} %, jitter {:.1}× the truth's",
-            dp.slow_rms_mm[0], dp.slow_rms_mm[1], dp.slow_rms_mm[2], dp.fast_rms_mm[0], dp.fast_rms_mm[1], dp.fast_rms_mm[2], 100.0 * dp.bone_length_cv, dp.jitter_ratio
+            "{name}: degradation slow RMS trunk/legs/arms {:.0}/{:.0}/{:.0} mm, fast {:.0}/{:.0}/{:.0} mm, bone-length CV {:.1} %, jitter {:.1}× the truth's; camera recovered {:.2} m up (truth {:.2}), looking {:.1}° down (truth {:.1}°)",
+            dp.slow_rms_mm[0], dp.slow_rms_mm[1], dp.slow_rms_mm[2], dp.fast_rms_mm[0], dp.fast_rms_mm[1], dp.fast_rms_mm[2], 100.0 * dp.bone_length_cv, dp.jitter_ratio, c.height_m, c.truth_height_m, c.pitch_down_deg, c.truth_pitch_down_deg
         );
         for (stage, m) in &row.stages {
             println!(
@@ -121,6 +122,8 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, observations: Op
             );
         }
     }
+    let (dh, dp): (Vec<f64>, Vec<f64>) = rows.iter().map(|r| ((r.camera.height_m - r.camera.truth_height_m).abs(), (r.camera.pitch_down_deg - r.camera.truth_pitch_down_deg).abs())).unzip();
+    println!("camera recovered from the ground: height error mean {:.0} mm (max {:.0}), pitch error mean {:.1}° (max {:.1}°)", 1000.0 * mean(dh.clone()), 1000.0 * dh.iter().copied().fold(0.0, f64::max), mean(dp.clone()), dp.iter().copied().fold(0.0, f64::max));
     let frames: usize = rows.iter().map(|r| r.frames).sum();
     let secs: f64 = rows.iter().map(|r| r.world_s).sum();
     println!("world stage (segments, ground, locking, smoothing, root optimisation, foot lock): {:.0} frames/s over {frames} frames (seed {seed})", frames as f64 / secs.max(1e-9));

@@ -23,6 +23,34 @@ pub struct ReconRow {
     pub stage_s: Vec<f64>,
     /// How the degraded observations err against the clip (FACTS §7's measures).
     pub degradation: DegradationProfile,
+    /// The camera the full world stage recovered from the ground, beside the virtual one.
+    pub camera: CameraRecovery,
+}
+
+/// The camera's height above the ground and its pitch, recovered and true. Both heights are
+/// above the ground the feet stand on: the estimate's plane through its feet, and for the
+/// truth the clip's lowest joint.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct CameraRecovery {
+    pub height_m: f64,
+    pub truth_height_m: f64,
+    /// How far the camera looks down from the horizontal (degrees).
+    pub pitch_down_deg: f64,
+    pub truth_pitch_down_deg: f64,
+}
+
+impl CameraRecovery {
+    fn of(camera: &VirtualCamera, truth: &HumanMotion, plane: &crate::ground::GroundPlane) -> Self {
+        let world_from_camera = camera.camera_from_world.inverse();
+        let floor = truth.positions.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        let forward = world_from_camera.rotation * nalgebra::Vector3::z();
+        Self {
+            height_m: plane.camera_height_m,
+            truth_height_m: world_from_camera.translation.vector.z - floor,
+            pitch_down_deg: plane.camera_pitch_down_rad.to_degrees(),
+            truth_pitch_down_deg: (-forward.z).clamp(-1.0, 1.0).asin().to_degrees(),
+        }
+    }
 }
 
 /// The ablation's stages: (name, lock bones, smooth, optimise the root, lock the feet).
@@ -36,6 +64,7 @@ pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, smooth: &Smo
     let mut stages = Vec::new();
     let mut world_s = 0.0;
     let mut stage_s = Vec::new();
+    let mut recovered = None;
     for (name, lock, smoothing, opt, feet) in STAGES {
         let g = GroundSection { lock_bones: lock, smooth: smoothing, optimise_root: opt, foot_lock: feet && ground.foot_lock, ..ground.clone() };
         let t0 = std::time::Instant::now();
@@ -44,11 +73,13 @@ pub fn run(clip: &str, truth: &HumanMotion, ground: &GroundSection, smooth: &Smo
         stage_s.push(secs);
         if lock && smoothing && opt && feet {
             world_s = secs;
+            recovered = Some(CameraRecovery::of(&camera, truth, &world.plane));
         }
         let person = world.people.first().ok_or_else(|| GroundError::NoUsableTrack { source_name: clip.into(), min_frames: g.min_track_frames, longest: 0 })?;
         stages.push((name.to_string(), measure(truth, &person.motion)));
     }
-    Ok(ReconRow { clip: clip.to_string(), frames: truth.n_frames, stages, world_s, stage_s, degradation: profile(truth, &camera, &obs) })
+    let camera_recovery = recovered.expect("STAGES ends with the full world stage");
+    Ok(ReconRow { clip: clip.to_string(), frames: truth.n_frames, stages, world_s, stage_s, degradation: profile(truth, &camera, &obs), camera: camera_recovery })
 }
 
 #[cfg(test)]
@@ -95,6 +126,15 @@ mod tests {
         let raw = &row.stages[0].1;
         assert!(raw.w_mpjpe100_mm < 0.5 && raw.rte_percent < 0.05, "{raw:?}");
         assert!((raw.jitter_10m_s3 - raw.truth_jitter_10m_s3).abs() < 0.01 * raw.truth_jitter_10m_s3.max(1.0), "{raw:?}");
+        // the clean walker's ground gives back the virtual camera: its configured height above
+        // the floor and the pitch of a look from there at the mean pelvis 4 m away
+        let (c, cfg) = (&row.camera, clean());
+        assert!((c.truth_height_m - cfg.camera_height_m).abs() < 1e-9, "{c:?}");
+        assert!((c.height_m - c.truth_height_m).abs() < 0.02 && (c.pitch_down_deg - c.truth_pitch_down_deg).abs() < 0.5, "{c:?}");
+        let pelvis_z = (0..60).map(|f| walker().canonical_position(f, BodyJoint::Pelvis).unwrap().z).sum::<f64>() / 60.0;
+        let floor = walker().positions.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        let expected = ((floor + cfg.camera_height_m - pelvis_z) / cfg.camera_distance_m).atan().to_degrees();
+        assert!((c.truth_pitch_down_deg - expected).abs() < 0.01, "{c:?} against {expected}");
     }
 
     #[test]
