@@ -69,16 +69,16 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
     for person in &world.people {
         let contact_frames = [0, 1].map(|f| person.contact.iter().filter(|c| c[f] > 0.5).count());
         println!(
-            "track {}: frames {}–{} ({} interpolated, {} dropped), moved {:+.0} % along its ray onto the ground, root offsets ≤ {:.0} mm, contact L {} R {} frames",
+            "track {}: frames {}–{} ({} interpolated, {} dropped), moved {:+.0} % along its ray onto the ground, root offsets ≤ {:.0} mm, contact L {} R {} frames, leaning {:.1}° from the ground's normal on average",
             person.track_id, person.first_frame, person.first_frame + person.motion.n_frames - 1, person.interpolated_frames, person.dropped_frames,
-            100.0 * person.depth_shift, 1000.0 * person.root_offset_max_m, contact_frames[0], contact_frames[1]
+            100.0 * person.depth_shift, 1000.0 * person.root_offset_max_m, contact_frames[0], contact_frames[1], person.mean_lean_deg
         );
         let track_dir = dir.join(format!("track_{}", person.track_id));
         retarget_one(&person.motion, Some(&person.contact), &robot, &model, config, &track_dir, layout, &args.format, first)?;
         placements.push(serde_json::json!({
             "track": person.track_id, "first_frame": person.first_frame, "frames": person.motion.n_frames,
             "interpolated_frames": person.interpolated_frames, "dropped_frames": person.dropped_frames,
-            "depth_shift": person.depth_shift, "root_offset_max_m": person.root_offset_max_m,
+            "depth_shift": person.depth_shift, "root_offset_max_m": person.root_offset_max_m, "mean_lean_deg": person.mean_lean_deg,
             "contact_probability": { "left": person.contact.iter().map(|c| c[0]).collect::<Vec<_>>(), "right": person.contact.iter().map(|c| c[1]).collect::<Vec<_>>() },
         }));
     }

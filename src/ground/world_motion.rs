@@ -28,6 +28,10 @@ pub struct WorldPerson {
     pub dropped_frames: usize,
     /// The root optimisation's largest offset (m).
     pub root_offset_max_m: f64,
+    /// The angle of the person's mean balance axis (mid-ankle → trunk centroid) from the
+    /// ground's normal (degrees): people stand over their feet on average, so a large one says
+    /// the ground's tilt or the pose estimate's lean toward the camera is off.
+    pub mean_lean_deg: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -82,6 +86,7 @@ pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, sour
             let settings = super::FootLockSettings { sigma_h_m: cfg.foot_lock_sigma_m, sigma_v_m_per_s: cfg.contact_speed_sigma_m_per_s, threshold: cfg.foot_lock_threshold, switch_cost: cfg.foot_lock_switch_cost, spread_s: cfg.foot_lock_spread_s, step_m: cfg.foot_lock_step_m, step_s: cfg.foot_lock_step_s };
             super::lock_feet(&mut motion, &settings);
         }
+        let mean_lean_deg = mean_lean_deg(&motion);
         people.push(WorldPerson {
             track_id: seg.track_id,
             first_frame: seg.first_frame,
@@ -91,6 +96,7 @@ pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, sour
             interpolated_frames: seg.interpolated,
             dropped_frames: seg.dropped,
             root_offset_max_m: offsets.iter().map(|d| d.norm()).fold(0.0, f64::max),
+            mean_lean_deg,
         });
     }
     people.sort_by_key(|p| p.track_id);
@@ -224,6 +230,20 @@ fn world_motion(seg: &Segment, world_from_camera: &Isometry3<f64>, obs: &Observa
     Ok(motion)
 }
 
+/// The angle between world up and the mean over frames of the unit balance axis (mid-ankle →
+/// trunk centroid, the axis the ground's prior uses), in degrees.
+pub fn mean_lean_deg(motion: &HumanMotion) -> f64 {
+    let n = motion.n_joints();
+    let mut axis = Vector3::zeros();
+    for f in 0..motion.n_frames {
+        let at = |j: BodyJoint| motion.positions[f * n + j.index()];
+        let trunk = (at(BodyJoint::Pelvis) + at(BodyJoint::Spine) + at(BodyJoint::Chest)) / 3.0;
+        let feet = (at(BodyJoint::LeftAnkle) + at(BodyJoint::RightAnkle)) / 2.0;
+        axis += (trunk - feet).try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
+    }
+    axis.try_normalize(1e-9).map_or(0.0, |a| a.z.clamp(-1.0, 1.0).acos().to_degrees())
+}
+
 /// Phase 5: the root optimisation on a world motion; returns the offsets and the contacts.
 /// With `optimise` false (the ablation), zero offsets and the contacts as seen.
 fn ground_root(motion: &HumanMotion, camera_in_world: &Vector3<f64>, w: &GroundWeights, optimise: bool) -> Option<super::RootSolution> {
@@ -333,6 +353,21 @@ mod tests {
     fn soles_above_ground(w: &WorldMotions, track: usize) -> Vec<f64> {
         let p = w.people.iter().find(|p| p.track_id == track).unwrap();
         (0..p.motion.n_frames).map(|f| [BodyJoint::LeftHeel, BodyJoint::RightToe].iter().map(|j| p.motion.canonical_position(f, *j).unwrap().z).fold(f64::INFINITY, f64::min)).collect()
+    }
+
+    #[test]
+    fn a_person_tilted_12_degrees_reads_a_12_degree_mean_lean() {
+        // a standing pose (balance axis vertical: trunk centroid over the mid-ankle), then the
+        // same pose turned 12° about the x axis through the feet, every frame
+        let (skeleton, canonical) = BodyJoint::skeleton();
+        let motion = |tilt: f64| {
+            let turn = Rotation3::from_axis_angle(&Vector3::x_axis(), tilt.to_radians());
+            let positions = (0..10).flat_map(|_| crate::body::test_pose(0.0, 0.0)).map(|p| turn * p).collect();
+            HumanMotion { skeleton: skeleton.clone(), fps: 30.0, n_frames: 10, positions, rotations: None, canonical: canonical.clone(), kind: "test".into() }
+        };
+        assert!(mean_lean_deg(&motion(0.0)) < 1e-9);
+        assert!((mean_lean_deg(&motion(12.0)) - 12.0).abs() < 1e-9, "{}", mean_lean_deg(&motion(12.0)));
+        assert!((mean_lean_deg(&motion(-12.0)) - 12.0).abs() < 1e-9);
     }
 
     #[test]

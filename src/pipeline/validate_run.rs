@@ -76,6 +76,8 @@ pub struct Placement {
     pub interpolated_frames: usize,
     pub dropped_frames: usize,
     pub root_offset_max_m: f64,
+    /// The person's mean balance axis from the ground's normal (degrees; `WorldPerson`).
+    pub mean_lean_deg: f64,
 }
 
 /// Everything `mimic validate` learned about one input.
@@ -203,7 +205,7 @@ pub(crate) fn place_people(input: &Path, source: &Source, config: &Config, progr
                 .map(|p| Person {
                     id: p.track_id,
                     first_frame: p.first_frame,
-                    placement: Some(Placement { depth_shift: p.depth_shift, interpolated_frames: p.interpolated_frames, dropped_frames: p.dropped_frames, root_offset_max_m: p.root_offset_max_m }),
+                    placement: Some(Placement { depth_shift: p.depth_shift, interpolated_frames: p.interpolated_frames, dropped_frames: p.dropped_frames, root_offset_max_m: p.root_offset_max_m, mean_lean_deg: p.mean_lean_deg }),
                     contact: Some(p.contact),
                     human: p.motion,
                 })

@@ -24,7 +24,7 @@ pub fn html_report(run: &ValidateRun, report: &RunReport) -> String {
 
 const CSS: &str = "body{font-family:sans-serif;margin:24px;max-width:960px;color:#222}h1{font-size:22px}h2{font-size:18px;margin-top:32px;border-top:1px solid #ccc;padding-top:12px}\
 table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ddd;padding:3px 8px;font-size:13px;text-align:left}th{background:#f4f4f4}\
-.pass{color:#1a7f37;font-weight:bold}.fail{color:#c62828;font-weight:bold}.why li{margin:4px 0}figure{margin:12px 0}figcaption{font-size:12px;color:#555}\
+.pass{color:#1a7f37;font-weight:bold}.warn{color:#8a5a00}.fail{color:#c62828;font-weight:bold}.why li{margin:4px 0}figure{margin:12px 0}figcaption{font-size:12px;color:#555}\
 pre{font-size:11px;background:#f7f7f7;padding:8px;overflow:auto;max-height:320px}";
 
 fn verdict_span(pass: bool) -> &'static str {
@@ -68,8 +68,21 @@ fn header(h: &mut String, run: &ValidateRun, r: &RunReport) {
             g.points,
             1000.0 * g.inlier_rms_m
         );
+        for t in &r.tracks {
+            if let Some(p) = t.placement.as_ref().filter(|p| p.mean_lean_deg > LEAN_WARNING_DEG) {
+                let _ = writeln!(
+                    h,
+                    "<p class=\"warn\">Track {} stands {:.1}° off the ground's normal on average (people stand over their feet: above {LEAN_WARNING_DEG}° the ground's tilt, or the pose estimate's lean toward or away from the camera, is off). The camera height and pitch above are then unreliable, and the robot leans with the person.</p>",
+                    t.id, p.mean_lean_deg
+                );
+            }
+        }
     }
 }
+
+/// A person's mean lean from the ground's normal beyond which the report says the ground or the
+/// pose's depth lean is off (degrees): a walk leans 2–5° forward on average, a sprint ~10°.
+const LEAN_WARNING_DEG: f64 = 10.0;
 
 /// "frames 3–7, 12 (0.10–0.23 s, 0.40 s)": runs of consecutive frames with their times.
 fn frame_runs(frames: &[usize], fps: f64, offset: usize) -> String {
