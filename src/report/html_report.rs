@@ -72,7 +72,7 @@ fn header(h: &mut String, run: &ValidateRun, r: &RunReport) {
             if let Some(p) = t.placement.as_ref().filter(|p| p.mean_lean_deg > LEAN_WARNING_DEG) {
                 let _ = writeln!(
                     h,
-                    "<p class=\"warn\">Track {} stands {:.1}° off the ground's normal on average (people stand over their feet: above {LEAN_WARNING_DEG}° the ground's tilt, or the pose estimate's lean toward or away from the camera, is off). The camera height and pitch above are then unreliable, and the robot leans with the person.</p>",
+                    "<p class=\"warn\">Track {} stands {:.1}° off the ground's normal on average (people stand over their feet: beyond {LEAN_WARNING_DEG}°, unless the person leans that far, as a sprinter does, the ground's tilt or the pose estimate's lean toward or away from the camera is off). The camera height and pitch above are then unreliable, and the robot leans with the person.</p>",
                     t.id, p.mean_lean_deg
                 );
             }
