@@ -123,7 +123,9 @@ fn recon(clips: Vec<PathBuf>, seed: u64, json: Option<PathBuf>, observations: Op
         }
     }
     let (dh, dp): (Vec<f64>, Vec<f64>) = rows.iter().map(|r| ((r.camera.height_m - r.camera.truth_height_m).abs(), (r.camera.pitch_down_deg - r.camera.truth_pitch_down_deg).abs())).unzip();
-    println!("camera recovered from the ground: height error mean {:.0} mm (max {:.0}), pitch error mean {:.1}° (max {:.1}°)", 1000.0 * mean(dh.clone()), 1000.0 * dh.iter().copied().fold(0.0, f64::max), mean(dp.clone()), dp.iter().copied().fold(0.0, f64::max));
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    let (dh_max, dp_max) = (max(&dh), max(&dp));
+    println!("camera recovered from the ground: height error mean {:.0} mm (max {:.0}), pitch error mean {:.1}° (max {:.1}°)", 1000.0 * mean(dh), 1000.0 * dh_max, mean(dp), dp_max);
     let frames: usize = rows.iter().map(|r| r.frames).sum();
     let secs: f64 = rows.iter().map(|r| r.world_s).sum();
     println!("world stage (segments, ground, locking, smoothing, root optimisation, foot lock): {:.0} frames/s over {frames} frames (seed {seed})", frames as f64 / secs.max(1e-9));

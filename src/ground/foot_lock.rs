@@ -198,8 +198,7 @@ fn split_steps(points: &[Vector3<f64>], contact: &mut [bool], a: usize, b: usize
         return;
     }
     let k = best_k;
-    let mu1 = (a..k).map(xy).sum::<nalgebra::Vector2<f64>>() / (k - a) as f64;
-    let mu2 = (k..b).map(xy).sum::<nalgebra::Vector2<f64>>() / (b - k) as f64;
+    let (mu1, mu2) = (hold_xy(points, a, k), hold_xy(points, k, b));
     let d = (mu2 - mu1).norm();
     if d < step_m {
         return;
@@ -491,8 +490,8 @@ mod tests {
         // speed alone (w ≈ 0.17) costs ≈ 1.1 nats a frame, too little to pay two switches
         let x = |f: usize| 0.25 * ((f as f64 - 29.0) / 5.0).clamp(0.0, 1.0);
         let points = floor_path(x, 64, 0.01);
-        let contact = contact_frames(&points, &vec![0.0; 64], 30.0, &SETTINGS);
-        let without = contact_frames(&points, &vec![0.0; 64], 30.0, &FootLockSettings { step_m: 0.0, ..SETTINGS });
+        let contact = contact_frames(&points, &[0.0; 64], 30.0, &SETTINGS);
+        let without = contact_frames(&points, &[0.0; 64], 30.0, &FootLockSettings { step_m: 0.0, ..SETTINGS });
         assert!(without.iter().all(|c| *c), "the step was already seen by its speed: {without:?}");
         assert_eq!(runs(&contact).len(), 2, "{contact:?}");
         // the free frames are the crossing, and both holds keep their still frames
@@ -505,11 +504,11 @@ mod tests {
     fn a_slow_drift_of_the_same_length_stays_one_contact() {
         // the same 25 cm over 2 s: an estimate's bias drifting, not a step
         let points = floor_path(|f| 0.25 * f as f64 / 63.0, 64, 0.01);
-        let contact = contact_frames(&points, &vec![0.0; 64], 30.0, &SETTINGS);
+        let contact = contact_frames(&points, &[0.0; 64], 30.0, &SETTINGS);
         assert!(contact.iter().all(|c| *c), "{contact:?}");
         // and a quick 6 cm shift is wander, below the step's 10 cm
         let points = floor_path(|f| 0.06 * ((f as f64 - 29.0) / 5.0).clamp(0.0, 1.0), 64, 0.01);
-        assert!(contact_frames(&points, &vec![0.0; 64], 30.0, &SETTINGS).iter().all(|c| *c));
+        assert!(contact_frames(&points, &[0.0; 64], 30.0, &SETTINGS).iter().all(|c| *c));
     }
 
     #[test]

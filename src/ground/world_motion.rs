@@ -177,16 +177,8 @@ fn track_segments(obs: &Observations, cfg: &GroundSection) -> Vec<Segment> {
 /// segment's shift (fraction of its distance).
 fn shared_ground(segments: &mut [Segment], cfg: &GroundSection, source_name: &str) -> Result<(GroundPlane, Vec<f64>), GroundError> {
     let fit = PlaneFit { robust_scale_m: cfg.robust_scale_m, up_prior_m: cfg.up_prior_m, iterations: 5 };
-    // balance: a person's trunk stays over their feet (a bend or a squat moves the hips back
-    // and the shoulders forward, the pelvis-to-neck axis leans with them)
-    let mut body_up = Vector3::zeros();
-    for s in segments.iter() {
-        for j in &s.joints {
-            let trunk = (j[BodyJoint::Pelvis.index()] + j[BodyJoint::Spine.index()] + j[BodyJoint::Chest.index()]) / 3.0;
-            let feet = (j[BodyJoint::LeftAnkle.index()] + j[BodyJoint::RightAnkle.index()]) / 2.0;
-            body_up += (trunk - feet).try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
-        }
-    }
+    // the prior axis: the people's balance axes, summed over frames
+    let body_up: Vector3<f64> = segments.iter().flat_map(|s| s.joints.iter()).map(|j| balance_axis(j)).sum();
     let feet_of = |s: &Segment| -> Vec<FootPoints> { s.joints.iter().map(|j| FEET.iter().flatten().map(|b| j[b.index()]).collect()).collect() };
     let no_ground = |reason: &str| GroundError::NoGround { source_name: source_name.into(), reason: reason.into() };
     let mut shifts = vec![0.0; segments.len()];
@@ -233,15 +225,18 @@ fn world_motion(seg: &Segment, world_from_camera: &Isometry3<f64>, obs: &Observa
 /// The angle between world up and the mean over frames of the unit balance axis (mid-ankle →
 /// trunk centroid, the axis the ground's prior uses), in degrees.
 pub fn mean_lean_deg(motion: &HumanMotion) -> f64 {
-    let n = motion.n_joints();
-    let mut axis = Vector3::zeros();
-    for f in 0..motion.n_frames {
-        let at = |j: BodyJoint| motion.positions[f * n + j.index()];
-        let trunk = (at(BodyJoint::Pelvis) + at(BodyJoint::Spine) + at(BodyJoint::Chest)) / 3.0;
-        let feet = (at(BodyJoint::LeftAnkle) + at(BodyJoint::RightAnkle)) / 2.0;
-        axis += (trunk - feet).try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
-    }
+    let axis: Vector3<f64> = motion.positions.chunks(motion.n_joints()).map(balance_axis).sum();
     axis.try_normalize(1e-9).map_or(0.0, |a| a.z.clamp(-1.0, 1.0).acos().to_degrees())
+}
+
+/// One frame's unit balance axis, mid-ankle → trunk centroid (pelvis, spine, chest), from its
+/// canonical joints (zero if degenerate): a person's trunk stays over their feet, and a bend or
+/// a squat moves the hips back and the shoulders forward, so the pelvis → neck axis would lean.
+fn balance_axis(joints: &[Vector3<f64>]) -> Vector3<f64> {
+    let at = |j: BodyJoint| joints[j.index()];
+    let trunk = (at(BodyJoint::Pelvis) + at(BodyJoint::Spine) + at(BodyJoint::Chest)) / 3.0;
+    let feet = (at(BodyJoint::LeftAnkle) + at(BodyJoint::RightAnkle)) / 2.0;
+    (trunk - feet).try_normalize(1e-9).unwrap_or_else(Vector3::zeros)
 }
 
 /// Phase 5: the root optimisation on a world motion; returns the offsets and the contacts.
