@@ -134,6 +134,11 @@ pub struct GroundSection {
     /// the camera still sees the root while a foot is down; at 0.05 the smoothing pulled a
     /// clean mocap root 48 mm off on average in `mimic bench recon`, at 0.5 33 mm).
     pub slide_weight: f64,
+    /// The slide term trusts a contact's interior only: each step's weight is the least contact
+    /// over this many frames beyond it on each side (frames; default 1: a sprint's touchdown
+    /// and toe-off, blurred into its stance, dragged the root back and shortened the path 12 %;
+    /// 0 = min(p_t, p_t+1), the paper's).
+    pub slide_erode_frames: usize,
     pub contact_weight: f64,
     pub penetration_weight: f64,
     pub smooth_weight: f64,
@@ -251,6 +256,7 @@ impl Default for GroundSection {
             contact_softmax_k: 10.0,
             contact_speed_sigma_m_per_s: 1.0,
             slide_weight: 100.0,
+            slide_erode_frames: 1,
             contact_weight: 100.0,
             penetration_weight: 1000.0,
             smooth_weight: 100.0,

@@ -2,12 +2,13 @@
 //! root offset δ_t moves the whole body; the energy is quadratic in δ once the contacts and the
 //! penetrating points are fixed, so each outer iteration is one sparse Cholesky solve.
 //!
-//! E(δ) = λ_slide Σ min(p_t, p_t+1)·|Δc_xy + δ_t+1,xy − δ_t,xy|²      (a foot in contact stays)
+//! E(δ) = λ_slide Σ min(p_t−e … p_t+1+e)·|Δc_xy + δ_t+1,xy − δ_t,xy|² (a foot in contact stays)
 //!      + λ_contact Σ p_t·(z_low + δ_t,z)²                            (… and touches the ground)
 //!      + λ_pen Σ_{z+δ_z<0} (z + δ_t,z)²                               (no point under it)
 //!      + λ_smooth Σ |a(r + δ)_t|²,  a(x)_t = x_t+1 − 2x_t + x_t−1     (root acceleration)
 //!      + λ_aux Σ max(1 − P_t, m)·δ_tᵀ(α(I − vvᵀ) + β·vvᵀ)δ_t          (the camera's estimate)
-//! with p the soft contacts (soft_contact.rs), P_t their sum (≤ 1), v the viewing ray; δ_0 = 0
+//! with p the soft contacts (soft_contact.rs), e the slide's erosion (frames), P_t their sum
+//! (≤ 1), v the viewing ray; δ_0 = 0
 //! (the first frame stays at the world origin).
 
 use nalgebra::{DVector, Vector3};
@@ -19,6 +20,8 @@ use super::contact_probabilities_moving;
 #[derive(Debug, Clone, Copy)]
 pub struct GroundWeights {
     pub slide: f64,
+    /// Frames a contact's slide weight is eroded by at each end (`slide_weights`).
+    pub slide_erode_frames: usize,
     pub contact: f64,
     pub penetration: f64,
     pub smooth: f64,
@@ -110,6 +113,16 @@ pub fn contacts(problem: &RootProblem, delta: &[Vector3<f64>], w: &GroundWeights
         .collect()
 }
 
+/// The slide term's weight of each step t → t+1 of foot `f` (before λ_slide): the least
+/// contact over the frames t − e … t + 1 + e, e = `erode` (0: min(p_t, p_t+1), the paper's).
+/// Eroding trusts only a contact's interior: its first and last frames carry the touchdown's
+/// and the toe-off's motion, which the smoother blurs into the stance, and charging them drags
+/// the root back (a sprint's path came out 12 % short).
+pub fn slide_weights(p: &[[f64; 2]], f: usize, erode: usize) -> Vec<f64> {
+    let n = p.len();
+    (0..n.saturating_sub(1)).map(|t| (t.saturating_sub(erode)..=(t + 1 + erode).min(n - 1)).map(|u| p[u][f]).fold(f64::INFINITY, f64::min)).collect()
+}
+
 /// Solves for the offsets; `None` if the normal equations are singular.
 pub fn optimise_root(problem: &RootProblem, w: &GroundWeights) -> Option<RootSolution> {
     let t_len = problem.root.len();
@@ -117,6 +130,7 @@ pub fn optimise_root(problem: &RootProblem, w: &GroundWeights) -> Option<RootSol
     let ix = |t: usize, a: usize| 3 * t + a;
     for _ in 0..w.iterations.max(1) {
         let p = contacts(problem, &delta, w);
+        let sw = [0, 1].map(|f| slide_weights(&p, f, w.slide_erode_frames));
         let mut ne = Normal::new(3 * t_len);
         for a in 0..3 {
             ne.residual(1e6, &[(ix(0, a), 1.0)], 0.0);
@@ -133,7 +147,7 @@ pub fn optimise_root(problem: &RootProblem, w: &GroundWeights) -> Option<RootSol
                 }
                 if t + 1 < t_len {
                     let dc = centre(&problem.feet[t + 1][f]) - centre(&feet[f]);
-                    let wt = w.slide * p[t][f].min(p[t + 1][f]);
+                    let wt = w.slide * sw[f][t];
                     for a in 0..2 {
                         ne.residual(wt, &[(ix(t + 1, a), 1.0), (ix(t, a), -1.0)], dc[a]);
                     }
@@ -168,6 +182,7 @@ mod tests {
     fn weights() -> GroundWeights {
         GroundWeights {
             slide: 100.0,
+            slide_erode_frames: 1,
             contact: 100.0,
             penetration: 1000.0,
             smooth: 10.0,
@@ -210,7 +225,9 @@ mod tests {
                 e += w.contact * c[t][f] * (low + d[t].z).powi(2);
                 if t + 1 < d.len() {
                     let dc = centre(&p.feet[t + 1][f]) - centre(&p.feet[t][f]) + d[t + 1] - d[t];
-                    e += w.slide * c[t][f].min(c[t + 1][f]) * (dc.x * dc.x + dc.y * dc.y);
+                    let (a, b) = (t.saturating_sub(w.slide_erode_frames), (t + 1 + w.slide_erode_frames).min(d.len() - 1));
+                    let least = c[a..=b].iter().map(|x| x[f]).fold(f64::INFINITY, f64::min);
+                    e += w.slide * least * (dc.x * dc.x + dc.y * dc.y);
                 }
             }
             if t >= 1 && t + 1 < d.len() {
@@ -261,5 +278,49 @@ mod tests {
             assert!((feet[t][0][0].z + d.z).abs() < 0.005, "frame {t}: sole {:.3} m", feet[t][0][0].z + d.z);
         }
         assert!(s.contact.iter().all(|c| (c[0] - 0.5).abs() < 0.05 && (c[1] - 0.5).abs() < 0.05));
+    }
+
+    #[test]
+    fn an_eroded_slide_weight_charges_only_a_contacts_interior() {
+        let p: Vec<[f64; 2]> = [0.0, 0.2, 1.0, 1.0, 1.0, 1.0, 0.3, 0.0].iter().map(|&x| [x, 1.0]).collect();
+        assert_eq!(slide_weights(&p, 0, 0), vec![0.0, 0.2, 1.0, 1.0, 1.0, 0.3, 0.0]);
+        assert_eq!(slide_weights(&p, 0, 1), vec![0.0, 0.0, 0.2, 1.0, 0.3, 0.0, 0.0]);
+        assert_eq!(slide_weights(&p, 1, 2), vec![1.0; 7], "the other foot stands throughout");
+    }
+
+    /// A runner at 3 m/s whose seen foot is down from frame 10 to 20 but, blurred by the
+    /// smoother, still moves at 1 m/s over its first and last two frames.
+    fn runner() -> (Vec<Vector3<f64>>, Vec<[Vec<Vector3<f64>>; 2]>, Vec<Vector3<f64>>) {
+        let (mut root, mut feet, mut view) = (Vec::new(), Vec::new(), Vec::new());
+        let mut foot_x = 0.0;
+        for t in 0..30 {
+            let x = 0.1 * t as f64;
+            root.push(Vector3::new(x, 0.0, 0.95));
+            let (speed, z) = match t {
+                10 | 11 | 19 | 20 => (1.0, 0.0),
+                12..=18 => (0.0, 0.0),
+                _ => (6.0, 0.3),
+            };
+            foot_x += speed / 30.0;
+            let foot = |fx: f64, y: f64, z: f64| vec![Vector3::new(fx - 0.1, y, z), Vector3::new(fx + 0.1, y, z)];
+            feet.push([foot(foot_x, 0.1, z), foot(x, -0.1, 0.5)]);
+            view.push(Vector3::y());
+        }
+        (root, feet, view)
+    }
+
+    #[test]
+    fn a_blurred_touchdown_does_not_drag_a_runners_root_back() {
+        let (root, feet, view) = runner();
+        let p = RootProblem { root: &root, feet: &feet, view: &view };
+        let lag = |erode: usize| {
+            let s = optimise_root(&p, &GroundWeights { slide_erode_frames: erode, iterations: 3, smooth: 100.0, aux_floor: 0.5, ..weights() }).unwrap();
+            s.offsets.iter().map(|d| -d.x).fold(0.0, f64::max)
+        };
+        let (paper, eroded) = (lag(0), lag(1));
+        println!("root left behind at most: {:.0} mm (min(p_t, p_t+1)), {:.0} mm (eroded by 1)", 1000.0 * paper, 1000.0 * eroded);
+        // the blurred edges move the seen foot 4 × 33 mm; charged, the root gives centimetres of it up
+        assert!(paper > 0.015, "the paper's weight should drag the root back: {paper}");
+        assert!(eroded < 0.5 * paper, "{eroded} against {paper}");
     }
 }

@@ -259,6 +259,7 @@ fn ground_root(motion: &HumanMotion, camera_in_world: &Vector3<f64>, w: &GroundW
 fn weights(cfg: &GroundSection, dt_s: f64) -> GroundWeights {
     GroundWeights {
         slide: cfg.slide_weight,
+        slide_erode_frames: cfg.slide_erode_frames,
         contact: cfg.contact_weight,
         penetration: cfg.penetration_weight,
         smooth: cfg.smooth_weight,
