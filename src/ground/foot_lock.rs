@@ -170,38 +170,94 @@ fn hold_xy(points: &[Vector3<f64>], a: usize, b: usize) -> nalgebra::Vector2<f64
 /// Frames a hold must last on each side of a step.
 const MIN_HOLD_FRAMES: usize = 3;
 
-/// Splits the contact run [a, b) at its steps, recursively: the split k that best separates
-/// the run into two holds (largest n₁n₂/n·|μ₁ − μ₂|², horizontal) is a step when the holds are
-/// at least `step_m` apart and the point crosses from a quarter to three quarters of the way
-/// within `max_step_frames`; the crossing frames become free. A slow drift across the same
-/// distance is the estimate's bias, not a step, and stays one contact.
+/// Splits the contact run [a, b) at its steps, recursively. The piece [k₁, k₂) that best
+/// separates the run's positions into two groups, the piece and the rest (largest
+/// n_in·n_out/n·|μ_in − μ_out|², horizontal), is either a step (the piece reaches an end of
+/// the run: two holds) or an excursion (a step out and back: the foot set down elsewhere for a
+/// moment, a punch's lunge). Each of its crossings is a step when the holds on both sides of
+/// it are at least `step_m` apart and the point crosses from a quarter to three quarters of
+/// the way within `max_step_frames`; the crossing frames become free, and so does an
+/// excursion's middle shorter than `MIN_HOLD_FRAMES`. A slow drift across the same distance is
+/// the estimate's bias, not a step, and stays one contact.
 fn split_steps(points: &[Vector3<f64>], contact: &mut [bool], a: usize, b: usize, step_m: f64, max_step_frames: usize) {
     if step_m <= 0.0 || b - a < 2 * MIN_HOLD_FRAMES + 1 {
         return;
     }
-    let xy = |f: usize| points[f].xy();
-    let total: nalgebra::Vector2<f64> = (a..b).map(xy).sum();
-    let n = (b - a) as f64;
-    let (mut best, mut best_k, mut head) = (0.0, 0, nalgebra::Vector2::zeros());
-    for k in a + 1..b {
-        head += xy(k - 1);
-        let (n1, n2) = ((k - a) as f64, (b - k) as f64);
-        if k - a < MIN_HOLD_FRAMES || b - k < MIN_HOLD_FRAMES {
-            continue;
+    let Some((k1, k2)) = best_piece(points, a, b, EXCURSION_STEPS * max_step_frames) else { return };
+    if k1 == a || k2 == b {
+        // a step between two holds
+        let k = if k1 == a { k2 } else { k1 };
+        let Some((first, end)) = step_at(points, a, k, b, step_m, max_step_frames) else { return };
+        if first - a < MIN_HOLD_FRAMES || b - end < MIN_HOLD_FRAMES {
+            return;
         }
-        let gain = n1 * n2 / n * (head / n1 - (total - head) / n2).norm_squared();
-        if gain > best {
-            (best, best_k) = (gain, k);
-        }
-    }
-    if best_k == 0 {
+        contact[first..end].iter_mut().for_each(|c| *c = false);
+        split_steps(points, contact, a, first, step_m, max_step_frames);
+        split_steps(points, contact, end, b, step_m, max_step_frames);
         return;
     }
-    let k = best_k;
+    // an excursion: out at k₁ and back at k₂, each a step
+    let (Some((first_out, end_out)), Some((first_back, end_back))) = (step_at(points, a, k1, k2, step_m, max_step_frames), step_at(points, k1, k2, b, step_m, max_step_frames)) else { return };
+    if first_out - a < MIN_HOLD_FRAMES || b - end_back < MIN_HOLD_FRAMES {
+        return;
+    }
+    if first_back < end_out + MIN_HOLD_FRAMES {
+        // too short a stop out there to hold: the whole excursion is free
+        contact[first_out..end_back].iter_mut().for_each(|c| *c = false);
+    } else {
+        contact[first_out..end_out].iter_mut().for_each(|c| *c = false);
+        contact[first_back..end_back].iter_mut().for_each(|c| *c = false);
+        split_steps(points, contact, end_out, first_back, step_m, max_step_frames);
+    }
+    split_steps(points, contact, a, first_out, step_m, max_step_frames);
+    split_steps(points, contact, end_back, b, step_m, max_step_frames);
+}
+
+/// The longest excursion, in step lengths: out, a stop, back (a longer one is two steps, which
+/// the recursion finds one at a time).
+const EXCURSION_STEPS: usize = 3;
+
+/// The piece [k₁, k₂) of the run [a, b) whose horizontal positions differ most from the rest's
+/// (largest n_in·n_out/n·|μ_in − μ_out|², from prefix sums): a piece reaching an end of the run
+/// must last `MIN_HOLD_FRAMES`, and so must each part of the rest; a piece inside the run lasts
+/// at most `max_inside` frames.
+fn best_piece(points: &[Vector3<f64>], a: usize, b: usize, max_inside: usize) -> Option<(usize, usize)> {
+    let mut prefix = vec![nalgebra::Vector2::zeros(); b - a + 1];
+    for f in a..b {
+        prefix[f - a + 1] = prefix[f - a] + points[f].xy();
+    }
+    let (n, total) = ((b - a) as f64, prefix[b - a]);
+    let (mut best, mut at) = (0.0, None);
+    for k1 in a..b {
+        // pieces inside the run up to `max_inside` long, and the one running to its end
+        let near = (k1 + max_inside.max(1)).min(b);
+        for k2 in (k1 + 1..=near).chain((near < b).then_some(b)) {
+            let (before, after) = (k1 - a, b - k2);
+            let reaches_end = before == 0 || after == 0;
+            if (before == 0 && after == 0) || (before > 0 && before < MIN_HOLD_FRAMES) || (after > 0 && after < MIN_HOLD_FRAMES) || (reaches_end && k2 - k1 < MIN_HOLD_FRAMES) {
+                continue;
+            }
+            let inside = prefix[k2 - a] - prefix[k1 - a];
+            let (n_in, n_out) = ((k2 - k1) as f64, n - (k2 - k1) as f64);
+            let gain = n_in * n_out / n * (inside / n_in - (total - inside) / n_out).norm_squared();
+            if gain > best {
+                (best, at) = (gain, Some((k1, k2)));
+            }
+        }
+    }
+    at
+}
+
+/// Whether the run [a, b) steps at k: its holds [a, k) and [k, b) at least `step_m` apart, the
+/// point crossing from a quarter to three quarters of the way within `max_step_frames`, and
+/// the holds next to the crossing (over `STEP_WINDOW` step lengths on each side) at least
+/// `STEP_SEPARATION` × the point's RMS wander about them apart. Returns the crossing frames.
+fn step_at(points: &[Vector3<f64>], a: usize, k: usize, b: usize, step_m: f64, max_step_frames: usize) -> Option<(usize, usize)> {
+    let xy = |f: usize| points[f].xy();
     let (mu1, mu2) = (hold_xy(points, a, k), hold_xy(points, k, b));
     let d = (mu2 - mu1).norm();
     if d < step_m {
-        return;
+        return None;
     }
     // the crossing: back from k while past a quarter of the way, on from k until three quarters
     let along = |f: usize| (xy(f) - mu1).dot(&(mu2 - mu1)) / (d * d);
@@ -215,20 +271,15 @@ fn split_steps(points: &[Vector3<f64>], contact: &mut [bool], a: usize, b: usize
     if end == first {
         end = first + 1;
     }
-    if end - first > max_step_frames || first - a < MIN_HOLD_FRAMES || b - end < MIN_HOLD_FRAMES {
-        return;
+    if end - first > max_step_frames {
+        return None;
     }
     // the holds next to the step (up to a step's own length on each side: a long run may hold
     // other steps) must stand clear of the point's wander about them
     let (a1, b2) = (first.saturating_sub(STEP_WINDOW * max_step_frames).max(a), (end + STEP_WINDOW * max_step_frames).min(b));
     let (h1, h2) = (hold_xy(points, a1, first), hold_xy(points, end, b2));
     let spread = (((a1..first).map(|f| (xy(f) - h1).norm_squared()).sum::<f64>() + (end..b2).map(|f| (xy(f) - h2).norm_squared()).sum::<f64>()) / (first - a1 + b2 - end) as f64).sqrt();
-    if (h2 - h1).norm() < STEP_SEPARATION * spread {
-        return;
-    }
-    contact[first..end].iter_mut().for_each(|c| *c = false);
-    split_steps(points, contact, a, first, step_m, max_step_frames);
-    split_steps(points, contact, end, b, step_m, max_step_frames);
+    ((h2 - h1).norm() >= STEP_SEPARATION * spread).then_some((first, end))
 }
 
 /// The likelihood above which a frame's evidence stops growing (its odds 49:1): a 4-nat switch
@@ -498,6 +549,38 @@ mod tests {
         let free: Vec<usize> = (0..64).filter(|f| !contact[*f]).collect();
         assert!(free.iter().all(|f| (30..34).contains(f)), "free frames {free:?}");
         assert!(contact[..30].iter().all(|c| *c) && contact[34..].iter().all(|c| *c));
+    }
+
+    #[test]
+    fn a_quick_step_out_and_back_holds_the_foot_out_there_and_at_home() {
+        // 30 frames home, 25 cm out in 4 frames, `stop` frames there, back in 4, 30 frames home
+        let path = |stop: usize| {
+            let x = move |f: usize| {
+                let out = ((f as f64 - 29.0) / 5.0).clamp(0.0, 1.0);
+                let back = ((f as f64 - (33 + stop) as f64) / 5.0).clamp(0.0, 1.0);
+                0.25 * (out - back)
+            };
+            floor_path(x, 68 + stop, 0.01)
+        };
+        let (points, n) = (path(6), 74);
+        let contact = contact_frames(&points, &vec![0.0; n], 30.0, &SETTINGS);
+        let without = contact_frames(&points, &vec![0.0; n], 30.0, &FootLockSettings { step_m: 0.0, ..SETTINGS });
+        assert!(without.iter().all(|c| *c), "the steps were already seen by their speed: {without:?}");
+        let r = runs(&contact);
+        assert_eq!(r.len(), 3, "home, out there, home: {contact:?}");
+        // each hold keeps its still frames (home to 29 and from 44, out there 34..40), and the
+        // free frames are the crossings
+        assert!(r[0].1 >= 30 && r[1].0 <= 34 && r[1].1 >= 40 && r[2].0 <= 44, "{r:?}");
+        assert!(r[0].1 < r[1].0 && r[1].1 < r[2].0, "{r:?}");
+        assert!((hold_xy(&points, r[1].0, r[1].1).x - 0.25).abs() < 0.02);
+        // out and straight back (25 cm in 2 frames each way, no stop): the excursion is free,
+        // home is held on both sides
+        let points = floor_path(|f| 0.25 * (1.0 - (f as f64 - 31.0).abs() / 2.0).max(0.0), 64, 0.01);
+        let contact = contact_frames(&points, &[0.0; 64], 30.0, &SETTINGS);
+        assert!(contact_frames(&points, &[0.0; 64], 30.0, &FootLockSettings { step_m: 0.0, ..SETTINGS }).iter().all(|c| *c), "seen by its speed");
+        let r = runs(&contact);
+        assert_eq!(r.len(), 2, "{contact:?}");
+        assert!(r[0].1 >= 29 && r[1].0 <= 34 && (29..34).all(|f| f < r[0].1 || f >= r[1].0 || !contact[f]), "{r:?}");
     }
 
     #[test]
