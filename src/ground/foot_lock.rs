@@ -116,13 +116,13 @@ fn two_bone(hip: Vector3<f64>, knee: Vector3<f64>, ankle: Vector3<f64>, ankle_ne
     (hip + axis * along + bend.normalize() * off, ankle_out)
 }
 
-/// A point's contact frames. The contact likelihood w of the foot's sole height and the
-/// point's own speed (central difference over ±`SPEED_SPAN` frames: a slow bias's
-/// frame-to-frame wobble averages out) segments the frames into contact and free by the
+/// A point's contact frames before the step split. The contact likelihood w of the foot's
+/// sole height and the point's own speed (central difference over ±`SPEED_SPAN` frames: a slow
+/// bias's frame-to-frame wobble averages out) segments the frames into contact and free by the
 /// cheapest two-state path (Viterbi): a frame costs `contact_cost` more in contact than free,
 /// each change of state costs `switch_cost` nats, so one noisy frame neither starts nor breaks
 /// a contact.
-fn contact_frames(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootLockSettings) -> Vec<bool> {
+fn seen_contacts(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootLockSettings) -> Vec<bool> {
     let n = points.len();
     let cost_in: Vec<f64> = (0..n)
         .map(|f| {
@@ -131,12 +131,44 @@ fn contact_frames(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootL
             contact_cost(contact_likelihood(sole_z[f].max(0.0), speed, cfg.sigma_h_m, cfg.sigma_v_m_per_s), cfg.threshold)
         })
         .collect();
-    let mut contact = segment(&cost_in, 0.0, cfg.switch_cost);
+    segment(&cost_in, 0.0, cfg.switch_cost)
+}
+
+/// The contacts `seen` with every run split at its steps (`split_steps`).
+fn split_contacts(points: &[Vector3<f64>], seen: &[bool], fps: f64, cfg: &FootLockSettings) -> Vec<bool> {
+    let mut contact = seen.to_vec();
     let max_step_frames = (cfg.step_s * fps).round() as usize;
-    for (a, b) in runs(&contact) {
+    for (a, b) in runs(seen) {
         split_steps(points, &mut contact, a, b, cfg.step_m, max_step_frames);
     }
     contact
+}
+
+/// Heel and toe contacts with their steps agreed: a foot steps as one. A stretch of frames the
+/// step split freed for one point stands only if the other point's split also freed frames
+/// within a stretch's length of it, and is then freed for both; otherwise it is undone and the
+/// point stays held. Split on its own, the heel of a reconstructed punch took its new hold
+/// while the toe kept its old one, and the foot stretched from 7 to 15 cm and turned 150° on
+/// the floor. `seen` are the points' contacts before the split, `split` after it.
+fn agreed_steps(seen: [&[bool]; 2], split: [&[bool]; 2]) -> [Vec<bool>; 2] {
+    let mut out = [split[0].to_vec(), split[1].to_vec()];
+    let n = seen[0].len();
+    let freed = |p: usize, f: usize| seen[p][f] && !split[p][f];
+    for p in 0..2 {
+        let q = 1 - p;
+        for (a, b) in runs(&(0..n).map(|f| freed(p, f)).collect::<Vec<bool>>()) {
+            let len = (b - a).max(MIN_HOLD_FRAMES);
+            let agreed = (a.saturating_sub(len)..(b + len).min(n)).any(|f| freed(q, f));
+            for f in a..b {
+                if agreed {
+                    out[q][f] = false;
+                } else {
+                    out[p][f] = true;
+                }
+            }
+        }
+    }
+    out
 }
 
 /// The contact runs of `contact` as [start, end) frame ranges.
@@ -230,7 +262,7 @@ fn best_piece(points: &[Vector3<f64>], a: usize, b: usize, max_inside: usize) ->
     let (mut best, mut at) = (0.0, None);
     for k1 in a..b {
         // pieces inside the run up to `max_inside` long, and the one running to its end
-        let near = (k1 + max_inside.max(1)).min(b);
+        let near = (k1 + max_inside).min(b);
         for k2 in (k1 + 1..=near).chain((near < b).then_some(b)) {
             let (before, after) = (k1 - a, b - k2);
             let reaches_end = before == 0 || after == 0;
@@ -390,7 +422,9 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
         let sole_z: Vec<f64> = heels.iter().zip(&toes).map(|(h, t)| h.z.min(t.z)).collect();
         let spread = (cfg.spread_s * motion.fps).round().max(0.0) as usize;
         let ankles: Vec<Vector3<f64>> = (0..n).map(|f| motion.position(f, leg.ankle)).collect();
-        let (heel_down, toe_down) = (contact_frames(&heels, &sole_z, motion.fps, cfg), contact_frames(&toes, &sole_z, motion.fps, cfg));
+        let seen = [seen_contacts(&heels, &sole_z, motion.fps, cfg), seen_contacts(&toes, &sole_z, motion.fps, cfg)];
+        let split = [split_contacts(&heels, &seen[0], motion.fps, cfg), split_contacts(&toes, &seen[1], motion.fps, cfg)];
+        let [heel_down, toe_down] = agreed_steps([&seen[0], &seen[1]], [&split[0], &split[1]]);
         // the ankle holds while the foot is flat (heel and toe down): a planted foot keeps its
         // shape; on a toe-off it follows its seen path about the held toe
         let flat: Vec<bool> = heel_down.iter().zip(&toe_down).map(|(h, t)| *h && *t).collect();
@@ -433,6 +467,11 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One point's contacts, split at its steps.
+    fn contact_frames(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootLockSettings) -> Vec<bool> {
+        split_contacts(points, &seen_contacts(points, sole_z, fps, cfg), fps, cfg)
+    }
 
     const SETTINGS: FootLockSettings = FootLockSettings { sigma_h_m: 0.05, sigma_v_m_per_s: 1.0, threshold: 0.5, switch_cost: 4.0, spread_s: 0.25, step_m: 0.1, step_s: 0.5 };
 
@@ -581,6 +620,22 @@ mod tests {
         let r = runs(&contact);
         assert_eq!(r.len(), 2, "{contact:?}");
         assert!(r[0].1 >= 29 && r[1].0 <= 34 && (29..34).all(|f| f < r[0].1 || f >= r[1].0 || !contact[f]), "{r:?}");
+    }
+
+    #[test]
+    fn a_step_stands_only_where_heel_and_toe_both_step() {
+        let b = |s: &str| s.chars().map(|c| c == '1').collect::<Vec<bool>>();
+        // the heel's run split at frames 6-7, the toe's (down a frame later, up a frame
+        // earlier) at 7-8: one step of the whole foot, over both stretches
+        let (heel_seen, heel_split) = (b("111111111111111"), b("111111001111111"));
+        let (toe_seen, toe_split) = (b("011111111111110"), b("011111100111110"));
+        let [heel, toe] = agreed_steps([&heel_seen, &toe_seen], [&heel_split, &toe_split]);
+        assert_eq!(heel, b("111111000111111"));
+        assert_eq!(toe, b("011111000111110"), "the toe's own lift-off and touchdown stay");
+        // the toe not split: the heel's split alone is undone, and both stay held
+        let [heel, toe] = agreed_steps([&heel_seen, &toe_seen], [&heel_split, &toe_seen]);
+        assert_eq!(heel, heel_seen);
+        assert_eq!(toe, toe_seen);
     }
 
     #[test]
