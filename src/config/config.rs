@@ -749,6 +749,28 @@ impl Config {
 mod tests {
     use super::*;
 
+    /// Every leaf key of the default config as `section.key` (nested tables joined by dots).
+    fn keys(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
+        for (k, v) in table {
+            let name = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+            match v {
+                toml::Value::Table(t) => keys(&name, t, out),
+                _ => out.push(name),
+            }
+        }
+    }
+
+    #[test]
+    fn every_config_key_is_documented_in_docs_config_md() {
+        let docs = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/config.md")).unwrap();
+        let table = toml::Table::try_from(Config::default()).unwrap();
+        let mut all = Vec::new();
+        keys("", &table, &mut all);
+        assert!(all.len() > 50, "{all:?}");
+        let missing: Vec<&String> = all.iter().filter(|k| !docs.contains(&format!("`{k}`"))).collect();
+        assert!(missing.is_empty(), "keys without a row in docs/config.md: {missing:?}");
+    }
+
     #[test]
     fn override_sets_a_nested_string_key() {
         let mut c = Config::default();
