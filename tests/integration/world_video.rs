@@ -66,3 +66,26 @@ fn world_motions_reproject_onto_the_landmarks_they_came_from_and_retarget_per_pe
         assert!(dir.join("retarget.json").is_file());
     }
 }
+
+/// A foot is rigid: the world stage's foot lock holds heel and toe without pulling the foot
+/// apart. On the reconstructed punch, every frame's heel-to-toe length stays within 2 cm of
+/// what the unlocked estimate already errs from the truth's (the truth's own length changes as
+/// its toe bends). Heel and toe locked apart once held a lunging heel's new place beside its
+/// toe's old one: 1.4–15 cm on a 7 cm foot.
+#[test]
+fn the_foot_lock_does_not_pull_a_reconstructed_foot_apart() {
+    let clip = crate::human_in::shared().join("mocap/bandai_namco/dataset-1_punch_normal_001.bvh");
+    let mimic::io::MotionInput::Mocap(truth) = mimic::io::read_input(&[clip], &mimic::config::InputSection::default()).unwrap() else { panic!("not mocap") };
+    let cfg = mimic::config::Config::default();
+    let camera = mimic::recon::VirtualCamera::beside(&truth, &cfg.recon);
+    let obs = mimic::recon::observe(&truth, &camera, &cfg.recon, 1);
+    let world = |lock: bool| mimic::ground::run(&obs, &GroundSection { foot_lock: lock, ..cfg.ground.clone() }, &cfg.smooth, "punch").unwrap().people.remove(0).motion;
+    let (locked, unlocked) = (world(true), world(false));
+    let length = |m: &mimic::body::HumanMotion, f: usize, heel: BodyJoint, toe: BodyJoint| (m.canonical_position(f, toe).unwrap() - m.canonical_position(f, heel).unwrap()).norm();
+    for (heel, toe) in [(BodyJoint::LeftHeel, BodyJoint::LeftToe), (BodyJoint::RightHeel, BodyJoint::RightToe)] {
+        let worst = |m: &mimic::body::HumanMotion| (0..truth.n_frames).map(|f| (length(m, f, heel, toe) - length(&truth, f, heel, toe)).abs()).fold(0.0, f64::max);
+        let (with, without) = (worst(&locked), worst(&unlocked));
+        println!("{heel:?}–{toe:?}: largest length error {:.1} mm locked, {:.1} mm unlocked", 1000.0 * with, 1000.0 * without);
+        assert!(with < without + 0.02, "{heel:?}–{toe:?}: the lock pulls the foot {:.0} mm further off its length", 1000.0 * (with - without));
+    }
+}
