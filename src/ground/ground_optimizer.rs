@@ -118,7 +118,7 @@ pub fn contacts(problem: &RootProblem, delta: &[Vector3<f64>], w: &GroundWeights
 /// Eroding trusts only a contact's interior: its first and last frames carry the touchdown's
 /// and the toe-off's motion, which the smoother blurs into the stance, and charging them drags
 /// the root back (a sprint's path came out 12 % short).
-pub fn slide_weights(p: &[[f64; 2]], f: usize, erode: usize) -> Vec<f64> {
+fn slide_weights(p: &[[f64; 2]], f: usize, erode: usize) -> Vec<f64> {
     let n = p.len();
     (0..n.saturating_sub(1)).map(|t| (t.saturating_sub(erode)..=(t + 1 + erode).min(n - 1)).map(|u| p[u][f]).fold(f64::INFINITY, f64::min)).collect()
 }
