@@ -197,9 +197,9 @@ pub struct SmoothSection {
     pub latent_weight: f64,
     pub root_latent_weight: f64,
     /// The input's own noise sets λ_lat: λ_lat·(ref/σ̂)², σ̂ the median over bones and frames of
-    /// |d(t+1) − 2d(t) + d(t−1)| of the bone directions d, clamped to [λ_lat/100, 100·λ_lat]
-    /// (default ref 0.04: `mimic bench recon`'s 3DB-like input measures 0.03–0.04, mediapipe on
-    /// the shared videos 0.08–0.19); 0 = λ_lat as set.
+    /// the bone directions' fourth difference |Δ⁴d|, clamped to [λ_lat/100, 100·λ_lat]
+    /// (default ref 0.10: `mimic bench recon`'s 3DB-like input measures 0.096–0.125, mediapipe on
+    /// the shared videos 0.20–0.76); 0 = λ_lat as set.
     pub latent_noise_ref: f64,
     /// λ_bound (default 100): overlap frames stay at the previous window's answer.
     pub bound_weight: f64,
@@ -229,7 +229,7 @@ impl Default for SmoothSection {
             iterations: 4,
             latent_weight: 10.0,
             root_latent_weight: 50.0,
-            latent_noise_ref: 0.04,
+            latent_noise_ref: 0.10,
             bound_weight: 100.0,
             velocity_weight: 0.0,
             acceleration_weight: 0.05,

@@ -89,16 +89,20 @@ pub fn run(motion: &HumanMotion, cfg: &SmoothSection) -> Result<SmoothOutput, Sm
     Ok(SmoothOutput { motion: out, windows, energy_ratio: ratio, max_change_m: max_change, direction_noise: noise, latent_weight: cfg.latent_weight })
 }
 
-/// σ̂: the median over bones and frames of |d(t+1) − 2d(t) + d(t−1)|, d a bone's unit direction
-/// (a frame-to-frame noise measure; smooth motion adds little at 30 fps). `None` under 3 frames.
+/// σ̂: the median over bones and frames of |Δ⁴d(t)| = |d(t−2) − 4d(t−1) + 6d(t) − 4d(t+1) + d(t+2)|,
+/// d a bone's unit direction. A sinusoid of ω rad/frame passes a k-th difference with gain
+/// (2 sin(ω/2))^k, white noise with √C(2k, k): at a run's 1.4 Hz leg swing (30 fps) the fourth
+/// difference keeps 0.7 % of the motion against a second difference's 8.6 %, so fast motion does
+/// not read as noise (the dash read 2× the bow's noise by the second difference, 1.2× by this).
+/// `None` under 5 frames.
 pub fn direction_noise(parents: &[Option<usize>], frames: &[Vec<Vector3<f64>>]) -> Option<f64> {
     let dir = |t: usize, j: usize, p: usize| (frames[t][j] - frames[t][p]).try_normalize(1e-9);
     let mut v = Vec::new();
     for (j, p) in parents.iter().enumerate() {
         let Some(p) = *p else { continue };
-        for t in 1..frames.len().saturating_sub(1) {
-            if let (Some(a), Some(b), Some(c)) = (dir(t - 1, j, p), dir(t, j, p), dir(t + 1, j, p)) {
-                v.push((c - 2.0 * b + a).norm());
+        for t in 2..frames.len().saturating_sub(2) {
+            if let (Some(a), Some(b), Some(c), Some(d), Some(e)) = (dir(t - 2, j, p), dir(t - 1, j, p), dir(t, j, p), dir(t + 1, j, p), dir(t + 2, j, p)) {
+                v.push((a - 4.0 * b + 6.0 * c - 4.0 * d + e).norm());
             }
         }
     }
@@ -472,7 +476,7 @@ mod tests {
         let (na, nb) = (direction_noise(&skeleton.parents, &a).unwrap(), direction_noise(&skeleton.parents, &b).unwrap());
         // small perturbations: the statistic is linear in the noise's size
         assert!((nb / na - 2.0).abs() < 0.1, "{na} → {nb}");
-        assert_eq!(direction_noise(&skeleton.parents, &still), Some(0.0));
+        assert!(direction_noise(&skeleton.parents, &still).unwrap() < 1e-12, "a motionless input reads no noise");
         let cfg = SmoothSection { latent_noise_ref: na, ..SmoothSection::default() };
         assert!((adapted_latent_weight(&cfg, Some(na)) - cfg.latent_weight).abs() < 1e-12);
         assert!((adapted_latent_weight(&cfg, Some(nb)) / cfg.latent_weight - (na / nb).powi(2)).abs() < 1e-12);
@@ -483,6 +487,40 @@ mod tests {
         // the noisier input is smoothed harder
         let out = |m: &[Vec<Vector3<f64>>]| run(&motion_of(m), &SmoothSection::default()).unwrap();
         assert!(out(&b).latent_weight < out(&a).latent_weight);
+    }
+
+    /// Every limb swinging ±`amp_rad` at `hz` about its parent (a run's legs: ±0.6 rad at 1.4 Hz).
+    fn swinging(n: usize, amp_rad: f64, hz: f64) -> Vec<Vec<Vector3<f64>>> {
+        let (skeleton, _) = BodyJoint::skeleton();
+        let rest = test_pose(0.0, 0.0);
+        (0..n)
+            .map(|t| {
+                let mut p = rest.clone();
+                for j in 0..p.len() {
+                    if let Some(parent) = skeleton.parents[j] {
+                        let a = amp_rad * (std::f64::consts::TAU * hz * t as f64 / 30.0 + j as f64).sin();
+                        p[j] = p[parent] + nalgebra::UnitQuaternion::from_axis_angle(&Vector3::y_axis(), a) * (rest[j] - rest[parent]);
+                    }
+                }
+                p
+            })
+            .collect()
+    }
+
+    /// A run's 1.4 Hz swing passes the fourth difference with gain (2 sin(ω/2))⁴ = 0.007 (the
+    /// second difference: 0.086, as large as the noise here), so the swing adds under 10 % to
+    /// the noise read on a motionless sequence with the same noise.
+    #[test]
+    fn a_fast_swing_reads_as_no_more_noise_than_standing_still() {
+        let (skeleton, _) = BodyJoint::skeleton();
+        let still = vec![test_pose(0.0, 0.0); 120];
+        let swing = swinging(120, 0.6, 1.4);
+        let noise = |m: &[Vec<Vector3<f64>>]| direction_noise(&skeleton.parents, &noisy(m, 0.004, 5)).unwrap();
+        let (at_rest, moving) = (noise(&still), noise(&swing));
+        let clean = direction_noise(&skeleton.parents, &swing).unwrap();
+        eprintln!("σ̂ standing {at_rest:.4}, swinging {moving:.4}, the clean swing alone {clean:.4}");
+        assert!(clean < 0.1 * at_rest, "the swing alone reads {clean} against the noise's {at_rest}");
+        assert!((moving / at_rest - 1.0).abs() < 0.1, "{at_rest} standing → {moving} swinging");
     }
 
     #[test]
