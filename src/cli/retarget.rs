@@ -68,8 +68,13 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
     let mut placements = Vec::new();
     for person in &world.people {
         let contact_frames = [0, 1].map(|f| person.contact.iter().filter(|c| c[f] > 0.5).count());
+        let smoothed = match (person.smoothing_latent_weight, person.smoothing_noise) {
+            (Some(w), Some(n)) => format!(", smoothed with latent weight {w:.2} (bone-direction noise {n:.3})"),
+            (Some(w), None) => format!(", smoothed with latent weight {w:.2}"),
+            _ => String::new(),
+        };
         println!(
-            "track {}: frames {}–{} ({} interpolated, {} dropped), moved {:+.0} % along its ray onto the ground, root offsets ≤ {:.0} mm, contact L {} R {} frames, leaning {:.1}° from the ground's normal on average",
+            "track {}: frames {}–{} ({} interpolated, {} dropped), moved {:+.0} % along its ray onto the ground, root offsets ≤ {:.0} mm, contact L {} R {} frames, leaning {:.1}° from the ground's normal on average{smoothed}",
             person.track_id, person.first_frame, person.first_frame + person.motion.n_frames - 1, person.interpolated_frames, person.dropped_frames,
             100.0 * person.depth_shift, 1000.0 * person.root_offset_max_m, contact_frames[0], contact_frames[1], person.mean_lean_deg
         );
@@ -79,6 +84,7 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
             "track": person.track_id, "first_frame": person.first_frame, "frames": person.motion.n_frames,
             "interpolated_frames": person.interpolated_frames, "dropped_frames": person.dropped_frames,
             "depth_shift": person.depth_shift, "root_offset_max_m": person.root_offset_max_m, "mean_lean_deg": person.mean_lean_deg,
+            "smoothing_noise": person.smoothing_noise, "smoothing_latent_weight": person.smoothing_latent_weight,
             "contact_probability": { "left": person.contact.iter().map(|c| c[0]).collect::<Vec<_>>(), "right": person.contact.iter().map(|c| c[1]).collect::<Vec<_>>() },
         }));
     }

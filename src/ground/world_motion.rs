@@ -28,6 +28,11 @@ pub struct WorldPerson {
     pub dropped_frames: usize,
     /// The root optimisation's largest offset (m).
     pub root_offset_max_m: f64,
+    /// The noise the smoother read on this person's bone directions (`smooth::direction_noise`)
+    /// and the latent weight it set from it; None where smoothing is off (or, for the noise,
+    /// under 5 frames).
+    pub smoothing_noise: Option<f64>,
+    pub smoothing_latent_weight: Option<f64>,
     /// The angle of the person's mean balance axis (mid-ankle → trunk centroid) from the
     /// ground's normal (degrees): people stand over their feet on average, so a large one says
     /// the ground's tilt or the pose estimate's lean toward the camera is off.
@@ -69,10 +74,11 @@ pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, sour
     for (seg, shift) in segments.into_iter().zip(shifts) {
         let motion = world_motion(&seg, &world_from_camera, obs)?;
         let motion = if cfg.lock_bones { lock_bones(&motion)?.0 } else { motion };
-        let mut motion = if cfg.smooth {
-            crate::smooth::run(&motion, smooth).map_err(|e| GroundError::Track { source_name: source_name.into(), track: seg.track_id, frame: seg.first_frame, reason: format!("smoothing: {e}") })?.motion
+        let (mut motion, smoothing_noise, smoothing_latent_weight) = if cfg.smooth {
+            let out = crate::smooth::run(&motion, smooth).map_err(|e| GroundError::Track { source_name: source_name.into(), track: seg.track_id, frame: seg.first_frame, reason: format!("smoothing: {e}") })?;
+            (out.motion, out.direction_noise, Some(out.latent_weight))
         } else {
-            motion
+            (motion, None, None)
         };
         let super::RootSolution { offsets, contact } =
             ground_root(&motion, &camera_in_world.coords, &weights, cfg.optimise_root).ok_or_else(|| GroundError::Solve { source_name: source_name.into(), reason: format!("track {}", seg.track_id) })?;
@@ -96,6 +102,8 @@ pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, sour
             interpolated_frames: seg.interpolated,
             dropped_frames: seg.dropped,
             root_offset_max_m: offsets.iter().map(|d| d.norm()).fold(0.0, f64::max),
+            smoothing_noise,
+            smoothing_latent_weight,
             mean_lean_deg,
         });
     }
@@ -376,6 +384,40 @@ mod tests {
             assert!(soles_above_ground(&w, track).iter().all(|z| z.abs() < 0.03), "track {track}: {:?}", soles_above_ground(&w, track));
         }
         assert!(w.people.iter().all(|p| p.depth_shift.abs() < 0.02));
+    }
+
+    /// What the smoother read is reported per person: keypoints shaken by a few centimetres read
+    /// more bone-direction noise and get a smaller latent weight (λ·(ref/σ̂)²); with smoothing
+    /// off neither is reported.
+    #[test]
+    fn each_person_reports_the_noise_the_smoother_read_and_the_weight_it_set() {
+        let cfg = GroundSection::default();
+        let clean = run(&scene(1.0), &cfg, &SmoothSection::default(), "synthetic").unwrap();
+        let mut shaken = scene(1.0);
+        let mut seed = 7u64;
+        for frame in &mut shaken.frames {
+            for person in &mut frame.people {
+                for k in &mut person.keypoints_in_camera {
+                    for c in k.iter_mut() {
+                        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                        *c += 0.03 * ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
+                    }
+                }
+            }
+        }
+        let noisy = run(&shaken, &cfg, &SmoothSection::default(), "synthetic").unwrap();
+        let near = |w: &WorldMotions| w.people.iter().find(|p| p.track_id == 1).unwrap().clone();
+        let (a, b) = (near(&clean), near(&noisy));
+        let (na, nb) = (a.smoothing_noise.unwrap(), b.smoothing_noise.unwrap());
+        assert!(nb > 3.0 * na, "noise read {na} clean, {nb} shaken");
+        // the weight each noise sets (docs/config.md): λ·(ref/σ̂)² within [λ/100, 100·λ]
+        let s = SmoothSection::default();
+        let set = |n: f64| (s.latent_weight * (s.latent_noise_ref / n).powi(2)).clamp(s.latent_weight / 100.0, s.latent_weight * 100.0);
+        let (wa, wb) = (a.smoothing_latent_weight.unwrap(), b.smoothing_latent_weight.unwrap());
+        assert!((wa - set(na)).abs() < 1e-9 * wa && (wb - set(nb)).abs() < 1e-9 * wb, "weights {wa} (noise {na}), {wb} (noise {nb})");
+        assert!(wb < wa, "the shaken input is smoothed harder: {wa} → {wb}");
+        let off = run(&scene(1.0), &GroundSection { smooth: false, ..cfg }, &SmoothSection::default(), "synthetic").unwrap();
+        assert!(off.people.iter().all(|p| p.smoothing_noise.is_none() && p.smoothing_latent_weight.is_none()));
     }
 
     #[test]

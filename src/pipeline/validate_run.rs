@@ -76,6 +76,10 @@ pub struct Placement {
     pub interpolated_frames: usize,
     pub dropped_frames: usize,
     pub root_offset_max_m: f64,
+    /// The noise the smoother read on the person's bone directions and the latent weight it set
+    /// (`WorldPerson`; null where smoothing is off).
+    pub smoothing_noise: Option<f64>,
+    pub smoothing_latent_weight: Option<f64>,
     /// The person's mean balance axis from the ground's normal (degrees; `WorldPerson`).
     pub mean_lean_deg: f64,
 }
@@ -205,7 +209,7 @@ pub(crate) fn place_people(input: &Path, source: &Source, config: &Config, progr
                 .map(|p| Person {
                     id: p.track_id,
                     first_frame: p.first_frame,
-                    placement: Some(Placement { depth_shift: p.depth_shift, interpolated_frames: p.interpolated_frames, dropped_frames: p.dropped_frames, root_offset_max_m: p.root_offset_max_m, mean_lean_deg: p.mean_lean_deg }),
+                    placement: Some(Placement { depth_shift: p.depth_shift, interpolated_frames: p.interpolated_frames, dropped_frames: p.dropped_frames, root_offset_max_m: p.root_offset_max_m, smoothing_noise: p.smoothing_noise, smoothing_latent_weight: p.smoothing_latent_weight, mean_lean_deg: p.mean_lean_deg }),
                     contact: Some(p.contact),
                     human: p.motion,
                 })
