@@ -80,13 +80,15 @@ pub fn run(args: RetargetArgs, config: &Config) -> anyhow::Result<Outcome> {
         );
         let track_dir = dir.join(format!("track_{}", person.track_id));
         retarget_one(&person.motion, Some(&person.contact), &robot, &model, config, &track_dir, layout, &args.format, first)?;
-        placements.push(serde_json::json!({
-            "track": person.track_id, "first_frame": person.first_frame, "frames": person.motion.n_frames,
-            "interpolated_frames": person.interpolated_frames, "dropped_frames": person.dropped_frames,
-            "depth_shift": person.depth_shift, "root_offset_max_m": person.root_offset_max_m, "mean_lean_deg": person.mean_lean_deg,
-            "smoothing_noise": person.smoothing_noise, "smoothing_latent_weight": person.smoothing_latent_weight,
-            "contact_probability": { "left": person.contact.iter().map(|c| c[0]).collect::<Vec<_>>(), "right": person.contact.iter().map(|c| c[1]).collect::<Vec<_>>() },
-        }));
+        // report.json's placement fields, with the track and its contacts
+        let mut entry = serde_json::to_value(mimic::pipeline::Placement::of(person))?;
+        entry.as_object_mut().expect("a struct serialises to an object").extend([
+            ("track".to_string(), serde_json::json!(person.track_id)),
+            ("first_frame".to_string(), serde_json::json!(person.first_frame)),
+            ("frames".to_string(), serde_json::json!(person.motion.n_frames)),
+            ("contact_probability".to_string(), serde_json::json!({ "left": person.contact.iter().map(|c| c[0]).collect::<Vec<_>>(), "right": person.contact.iter().map(|c| c[1]).collect::<Vec<_>>() })),
+        ]);
+        placements.push(entry);
     }
     let report = serde_json::json!({ "schema": "mimic.world.v1", "source": first.display().to_string(), "ground": world.plane, "people": placements });
     let tmp = dir.join(".world.json.partial");

@@ -84,6 +84,21 @@ pub struct Placement {
     pub mean_lean_deg: f64,
 }
 
+impl Placement {
+    /// How the world stage placed `person` (report.json's `placement`, world.json's people).
+    pub fn of(person: &crate::ground::WorldPerson) -> Self {
+        Self {
+            depth_shift: person.depth_shift,
+            interpolated_frames: person.interpolated_frames,
+            dropped_frames: person.dropped_frames,
+            root_offset_max_m: person.root_offset_max_m,
+            smoothing_noise: person.smoothing_noise,
+            smoothing_latent_weight: person.smoothing_latent_weight,
+            mean_lean_deg: person.mean_lean_deg,
+        }
+    }
+}
+
 /// Everything `mimic validate` learned about one input.
 pub struct ValidateRun {
     pub input: PathBuf,
@@ -209,7 +224,7 @@ pub(crate) fn place_people(input: &Path, source: &Source, config: &Config, progr
                 .map(|p| Person {
                     id: p.track_id,
                     first_frame: p.first_frame,
-                    placement: Some(Placement { depth_shift: p.depth_shift, interpolated_frames: p.interpolated_frames, dropped_frames: p.dropped_frames, root_offset_max_m: p.root_offset_max_m, smoothing_noise: p.smoothing_noise, smoothing_latent_weight: p.smoothing_latent_weight, mean_lean_deg: p.mean_lean_deg }),
+                    placement: Some(Placement::of(&p)),
                     contact: Some(p.contact),
                     human: p.motion,
                 })
