@@ -149,8 +149,11 @@ fn split_contacts(points: &[Vector3<f64>], seen: &[bool], fps: f64, cfg: &FootLo
 /// within a stretch's length of it, and is then freed for both; otherwise it is undone and the
 /// point stays held. Split on its own, the heel of a reconstructed punch took its new hold
 /// while the toe kept its old one, and the foot stretched from 7 to 15 cm and turned 150° on
-/// the floor. `seen` are the points' contacts before the split, `split` after it.
-fn agreed_steps(seen: [&[bool]; 2], split: [&[bool]; 2]) -> [Vec<bool>; 2] {
+/// the floor. The one exception is a pivot (`is_pivot`): the point steps about the other, held,
+/// at the foot's own length, so holding both keeps the foot's shape and turns it (a spinning
+/// kick's heel circling the planted toe). `seen` are the points' contacts before the split,
+/// `split` after it; `points` are [heel, toe] per frame.
+fn agreed_steps(seen: [&[bool]; 2], split: [&[bool]; 2], points: [&[Vector3<f64>]; 2]) -> [Vec<bool>; 2] {
     let mut out = [split[0].to_vec(), split[1].to_vec()];
     let n = seen[0].len();
     let freed = |p: usize, f: usize| seen[p][f] && !split[p][f];
@@ -159,6 +162,9 @@ fn agreed_steps(seen: [&[bool]; 2], split: [&[bool]; 2]) -> [Vec<bool>; 2] {
         for (a, b) in runs(&(0..n).map(|f| freed(p, f)).collect::<Vec<bool>>()) {
             let len = (b - a).max(MIN_HOLD_FRAMES);
             let agreed = (a.saturating_sub(len)..(b + len).min(n)).any(|f| freed(q, f));
+            if !agreed && is_pivot([points[p], points[q]], split[p], split[q], a, b) {
+                continue;
+            }
             for f in a..b {
                 if agreed {
                     out[q][f] = false;
@@ -169,6 +175,43 @@ fn agreed_steps(seen: [&[bool]; 2], split: [&[bool]; 2]) -> [Vec<bool>; 2] {
         }
     }
     out
+}
+
+/// How much longer or shorter than the foot as seen a pivot may leave it (ratio): the punch's
+/// lone heel step stretched it 2.1×.
+const PIVOT_STRETCH: f64 = 1.5;
+
+/// Whether point p's step over the freed frames [a, b) is a pivot about point q: q holds one
+/// contact through the step, and p's holds on both sides lie from q's hold within
+/// `PIVOT_STRETCH` of the foot's seen length (the mean horizontal p–q distance over those
+/// holds), so holding all three keeps the foot's shape. `points` are [p, q] per frame.
+fn is_pivot(points: [&[Vector3<f64>]; 2], p_contact: &[bool], q_contact: &[bool], a: usize, b: usize) -> bool {
+    let n = p_contact.len();
+    // q's contact run through the step, and p's holds before and after it
+    if !(a..b).all(|f| q_contact[f]) {
+        return false;
+    }
+    let run_around = |contact: &[bool], from: usize, to: usize| {
+        let (mut start, mut end) = (from, to);
+        while start > 0 && contact[start - 1] {
+            start -= 1;
+        }
+        while end < n && contact[end] {
+            end += 1;
+        }
+        (start, end)
+    };
+    let (q_start, q_end) = run_around(q_contact, a, b);
+    let (before, _) = run_around(p_contact, a, a);
+    let (_, after) = run_around(p_contact, b, b);
+    if before == a || after == b {
+        return false;
+    }
+    let q_hold = hold_xy(points[1], q_start, q_end);
+    let frames = (before..a).chain(b..after);
+    let seen_length = frames.clone().map(|f| (points[0][f] - points[1][f]).xy().norm()).sum::<f64>() / frames.count() as f64;
+    let fits = |l: f64| seen_length > 1e-3 && l <= PIVOT_STRETCH * seen_length && seen_length <= PIVOT_STRETCH * l;
+    fits((hold_xy(points[0], before, a) - q_hold).norm()) && fits((hold_xy(points[0], b, after) - q_hold).norm())
 }
 
 /// The contact runs of `contact` as [start, end) frame ranges.
@@ -424,7 +467,7 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
         let ankles: Vec<Vector3<f64>> = (0..n).map(|f| motion.position(f, leg.ankle)).collect();
         let seen = [seen_contacts(&heels, &sole_z, motion.fps, cfg), seen_contacts(&toes, &sole_z, motion.fps, cfg)];
         let split = [split_contacts(&heels, &seen[0], motion.fps, cfg), split_contacts(&toes, &seen[1], motion.fps, cfg)];
-        let [heel_down, toe_down] = agreed_steps([&seen[0], &seen[1]], [&split[0], &split[1]]);
+        let [heel_down, toe_down] = agreed_steps([&seen[0], &seen[1]], [&split[0], &split[1]], [&heels, &toes]);
         // the ankle holds while the foot is flat (heel and toe down): a planted foot keeps its
         // shape; on a toe-off it follows its seen path about the held toe
         let flat: Vec<bool> = heel_down.iter().zip(&toe_down).map(|(h, t)| *h && *t).collect();
@@ -629,13 +672,34 @@ mod tests {
         // earlier) at 7-8: one step of the whole foot, over both stretches
         let (heel_seen, heel_split) = (b("111111111111111"), b("111111001111111"));
         let (toe_seen, toe_split) = (b("011111111111110"), b("011111100111110"));
-        let [heel, toe] = agreed_steps([&heel_seen, &toe_seen], [&heel_split, &toe_split]);
+        // the heel 5 cm behind the toe, stepping 20 cm straight back (the foot would stretch
+        // to 25 cm: no pivot)
+        let toes = vec![Vector3::new(0.0, 0.0, 0.0); 15];
+        let heels: Vec<Vector3<f64>> = (0..15).map(|f| Vector3::new(if f < 7 { -0.05 } else { -0.25 }, 0.0, 0.0)).collect();
+        let [heel, toe] = agreed_steps([&heel_seen, &toe_seen], [&heel_split, &toe_split], [&heels, &toes]);
         assert_eq!(heel, b("111111000111111"));
         assert_eq!(toe, b("011111000111110"), "the toe's own lift-off and touchdown stay");
         // the toe not split: the heel's split alone is undone, and both stay held
-        let [heel, toe] = agreed_steps([&heel_seen, &toe_seen], [&heel_split, &toe_seen]);
+        let [heel, toe] = agreed_steps([&heel_seen, &toe_seen], [&heel_split, &toe_seen], [&heels, &toes]);
         assert_eq!(heel, heel_seen);
         assert_eq!(toe, toe_seen);
+    }
+
+    #[test]
+    fn a_heel_circling_the_planted_toe_is_a_pivot_and_keeps_its_step() {
+        let b = |s: &str| s.chars().map(|c| c == '1').collect::<Vec<bool>>();
+        let (heel_seen, heel_split, toe_seen) = (b("111111111111111"), b("111111001111111"), b("111111111111111"));
+        // the toe planted at the origin, the heel 20 cm behind it swinging 90° round it
+        let toes = vec![Vector3::new(0.0, 0.0, 0.0); 15];
+        let turn = |f: usize| std::f64::consts::FRAC_PI_2 * ((f as f64 - 5.5) / 2.0).clamp(0.0, 1.0);
+        let heels: Vec<Vector3<f64>> = (0..15).map(|f| Vector3::new(-0.2 * turn(f).cos(), -0.2 * turn(f).sin(), 0.0)).collect();
+        let [heel, toe] = agreed_steps([&heel_seen, &toe_seen], [&heel_split, &toe_seen], [&heels, &toes]);
+        assert_eq!(heel, heel_split, "the heel keeps its two holds");
+        assert_eq!(toe, toe_seen, "the toe stays held");
+        // the same heel path 8 cm from the toe's hold at the end (the foot shrunk to 2/5): no pivot
+        let heels: Vec<Vector3<f64>> = heels.iter().enumerate().map(|(f, h)| if f >= 8 { h * 0.4 } else { *h }).collect();
+        let [heel, _] = agreed_steps([&heel_seen, &toe_seen], [&heel_split, &toe_seen], [&heels, &toes]);
+        assert_eq!(heel, heel_seen);
     }
 
     #[test]

@@ -111,6 +111,8 @@ pub fn run_with_contacts(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, rob
     // ---- targets: human frames and contacts, the robot's geometry, the contact plan, every
     // frame's tasks
     let targets = HumanTargets::build_with_contacts(human, cfg, contacts)?;
+    // the IK's joint ranges: the model's limits, narrowed where robot.toml says so
+    let model = &model.with_ranges(&robot.retarget.joint_range_rad)?;
     let meshes = CollisionMeshes::load(robot)?;
     let dims = RobotDims::measure(model, robot, &meshes)?;
     let plan = TaskPlan::build(human, &targets, &dims, robot, model, cfg)?;

@@ -43,6 +43,11 @@ pub struct PhysicsConfig {
 #[serde(deny_unknown_fields)]
 pub struct RetargetTable {
     pub correspondences: Vec<Correspondence>,
+    /// Per joint, the range (rad, [lower, upper]) retargeting keeps it in, inside the model's
+    /// limits: where a joint's URDF range lets the IK reach a pose no person takes (and the
+    /// validator still judges the URDF limits). Unlisted joints keep their model range.
+    #[serde(default)]
+    pub joint_range_rad: std::collections::BTreeMap<String, [f64; 2]>,
 }
 
 /// One human canonical joint ↔ one robot link point.

@@ -21,6 +21,8 @@ pub enum RobotError {
     UnknownLink { name: String, valid: String },
     #[error("unknown joint '{name}'; valid joints: {valid}")]
     UnknownJoint { name: String, valid: String },
+    #[error("robot.toml [retarget.joint_range_rad] {joint}: {reason}")]
+    RetargetRange { joint: String, reason: String },
     #[error("configuration has {got} joint values, the model has {expected} actuated joints")]
     JointCount { expected: usize, got: usize },
 }

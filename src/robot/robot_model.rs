@@ -156,6 +156,26 @@ impl RobotModel {
         })
     }
 
+    /// The model with each named joint's limits narrowed to its range (rad, [lower, upper]),
+    /// intersected with its own: retargeting's ranges (`robot.toml` `[retarget.joint_range_rad]`).
+    /// An unknown joint, or a range that is empty or leaves the model's limits entirely, is an error.
+    pub fn with_ranges(&self, ranges: &std::collections::BTreeMap<String, [f64; 2]>) -> Result<Self, RobotError> {
+        let mut out = self.clone();
+        for (name, &[lo, hi]) in ranges {
+            let j = out.joint_index(name)?;
+            let limits = &mut out.joints[j].limits;
+            let (lower, upper) = (limits.lower_rad.max(lo), limits.upper_rad.min(hi));
+            if !(lower < upper) {
+                return Err(RobotError::RetargetRange {
+                    joint: name.clone(),
+                    reason: format!("the range [{lo}, {hi}] rad leaves nothing of the model's limits [{}, {}] rad; fix: give lower < upper inside them", limits.lower_rad, limits.upper_rad),
+                });
+            }
+            (limits.lower_rad, limits.upper_rad) = (lower, upper);
+        }
+        Ok(out)
+    }
+
     /// Sum of all link masses (kg).
     pub fn total_mass_kg(&self) -> f64 {
         self.links.iter().map(|l| l.mass_kg).sum()

@@ -329,3 +329,31 @@ fn check_fails_the_kick_retargeted_the_old_way_and_passes_it_now() {
     println!("defaults: check exit {code:?}, pelvis acceleration max {} g", report["tracks"][0]["metrics"]["pelvis_acceleration_g"]["max"]);
     assert_eq!(code, Some(0), "{}", report["tracks"][0]["verdict"]);
 }
+
+/// Retargeting keeps every joint inside its robot.toml range (`[retarget.joint_range_rad]`), the
+/// validator's URDF limits untouched: the kick lifts its right thigh 1.3 rad forward (hip pitch
+/// −1.31 with the model's range); a range ending at −0.8 binds and holds on every frame.
+#[test]
+fn retargeting_keeps_each_joint_inside_its_robot_toml_range() {
+    let MotionInput::Mocap(human) = read_input(&[bandai("dataset-1_kick_normal_001.bvh")], &Config::default().input).unwrap() else { panic!("mocap") };
+    let mut robot = crate::common::g1_config();
+    let model = crate::common::g1_model();
+    let j = model.joint_index("right_hip_pitch_joint").unwrap();
+    let lowest = |out: &mimic::retarget::RetargetOutput| out.motion.q.iter().map(|q| q[j]).fold(f64::INFINITY, f64::min);
+    let free = mimic::retarget::run(&human, &robot, &model, &Config::default().retarget).unwrap();
+    assert!(lowest(&free) < -1.0, "the kick lifts the thigh {}", lowest(&free));
+    robot.retarget.joint_range_rad.insert("right_hip_pitch_joint".into(), [-0.8, 3.0]);
+    let held = mimic::retarget::run(&human, &robot, &model, &Config::default().retarget).unwrap();
+    println!("right hip pitch lowest {:.3} → {:.3}", lowest(&free), lowest(&held));
+    assert!(lowest(&held) >= -0.8 - 1e-9 && lowest(&held) < -0.79, "the range binds and holds: {}", lowest(&held));
+    // the G1's own ranges hold too: its hips' roll stays within 80° outward
+    for (name, sign) in [("left_hip_roll_joint", 1.0), ("right_hip_roll_joint", -1.0)] {
+        let k = model.joint_index(name).unwrap();
+        assert!(held.motion.q.iter().all(|q| sign * q[k] <= 1.40 + 1e-9), "{name}");
+    }
+    // an unknown joint is named with the valid ones
+    robot.retarget.joint_range_rad.insert("left_hip_twist_joint".into(), [-1.0, 1.0]);
+    let Err(err) = mimic::retarget::run(&human, &robot, &model, &Config::default().retarget) else { panic!("an unknown joint was accepted") };
+    let err = err.to_string();
+    assert!(err.contains("left_hip_twist_joint") && err.contains("left_hip_yaw_joint"), "{err}");
+}
