@@ -120,8 +120,8 @@ fn retarget_one(human: &HumanMotion, contacts: Option<&[[f64; 2]]>, robot: &Robo
     let fi = &s.fidelity;
     let (pa, la) = (&fi.pelvis_acceleration, &fi.link_acceleration);
     println!(
-        "fidelity: root {:.0} mm off the scaled pelvis (median; max {:.0} at frame {}), {} root jumps (worst {:.0} mm beyond the human), pelvis acceleration max {:.1} g (human {:.1}), any link {:.1} g (human {:.1}), jerk ratio {:.2} (a link-by-link copy of the human would read {:.2}; like against like {:.2})",
-        fi.root_deviation_median_mm, fi.root_deviation_max_mm, fi.root_deviation_max_frame, fi.root_jumps.frames.len(), fi.root_jumps.worst_beyond_human_mm, pa.robot_max_g, pa.human_max_g, la.robot_max_g, la.human_max_g, fi.jerk_ratio, fi.jerk_ratio_link_mix, fi.jerk_ratio_matched
+        "fidelity: root {:.0} mm off the scaled pelvis (median; max {:.0} at frame {}), heading {:.0}° off (median; max {:.0} at frame {}), {} root jumps (worst {:.0} mm beyond the human), pelvis acceleration max {:.1} g (human {:.1}), any link {:.1} g (human {:.1}), jerk ratio {:.2} (a link-by-link copy of the human would read {:.2}; like against like {:.2})",
+        fi.root_deviation_median_mm, fi.root_deviation_max_mm, fi.root_deviation_max_frame, fi.root_heading_deviation_median_deg, fi.root_heading_deviation_max_deg, fi.root_heading_deviation_max_frame, fi.root_jumps.frames.len(), fi.root_jumps.worst_beyond_human_mm, pa.robot_max_g, pa.human_max_g, la.robot_max_g, la.human_max_g, fi.jerk_ratio, fi.jerk_ratio_link_mix, fi.jerk_ratio_matched
     );
     let worst = fi.position_error_mm.iter().max_by(|a, b| a.1.p95.total_cmp(&b.1.p95));
     if let Some((link, e)) = worst {

@@ -144,7 +144,7 @@ fn track_section(h: &mut String, t: &TrackRun, rt: &super::RunTrack, run: &Valid
     let fi = &rt.fidelity;
     let _ = writeln!(
         h,
-        "<p>Tracking (assisted rollout) mean {:.1} mm, max {:.1} mm; free rollout {:.2} s{}; MuJoCo and rapier agree on {:.1} % of foot-frames. Against the human: root {:.0} mm off the scaled pelvis (median, max {:.0}), {} root jumps, pelvis acceleration max {:.1} g (human {:.1} g), jerk ratio {:.2} (a link-by-link copy of the human would read {:.2}).</p>",
+        "<p>Tracking (assisted rollout) mean {:.1} mm, max {:.1} mm; free rollout {:.2} s{}; MuJoCo and rapier agree on {:.1} % of foot-frames. Against the human: root {:.0} mm off the scaled pelvis (median, max {:.0}), heading {:.0}° off (median, max {:.0}), {} root jumps, pelvis acceleration max {:.1} g (human {:.1} g), jerk ratio {:.2} (a link-by-link copy of the human would read {:.2}).</p>",
         m.tracking_error_mm.mean,
         m.tracking_error_mm.max,
         m.free_rollout_s,
@@ -152,6 +152,8 @@ fn track_section(h: &mut String, t: &TrackRun, rt: &super::RunTrack, run: &Valid
         100.0 * m.rapier_contact_agreement,
         fi.root_deviation_median_mm,
         fi.root_deviation_max_mm,
+        fi.root_heading_deviation_median_deg,
+        fi.root_heading_deviation_max_deg,
         fi.root_jumps.frames.len(),
         fi.pelvis_acceleration.robot_max_g,
         fi.pelvis_acceleration.human_max_g,

@@ -178,7 +178,7 @@ fn offset_at(human: &FootPose, plant: &FootPose) -> PlantOffset {
 }
 
 /// An angle in [−π, π).
-fn wrap_pi(a: f64) -> f64 {
+pub(super) fn wrap_pi(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 

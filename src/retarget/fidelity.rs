@@ -4,7 +4,9 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+
+use super::contact_plan::wrap_pi;
 use serde::Serialize;
 
 use super::RetargetError;
@@ -63,6 +65,12 @@ pub struct Fidelity {
     /// The same deviation's horizontal and vertical parts, max (mm).
     pub root_deviation_xy_max_mm: f64,
     pub root_deviation_z_max_mm: f64,
+    /// |heading of the root − heading of its target| (about the vertical, from the pelvis
+    /// frame's left–right axis, deg): median, max and its frame. A robot that lags a spin, its hip yaw at a
+    /// limit, faces away from the human while its root position still follows.
+    pub root_heading_deviation_median_deg: f64,
+    pub root_heading_deviation_max_deg: f64,
+    pub root_heading_deviation_max_frame: usize,
     pub root_jumps: RootJumps,
     pub pelvis_acceleration: AccelerationPeak,
     /// The same over every robot link origin and every human canonical joint.
@@ -97,9 +105,9 @@ pub struct FidelityInput<'a> {
     pub model: &'a RobotModel,
     /// The retargeting scale (robot leg / human leg).
     pub scale: f64,
-    /// The human hip centre per frame (world, unscaled) and the root's target per frame.
+    /// The human hip centre per frame (world, unscaled) and the root's target pose per frame.
     pub human_pelvis: &'a [Vector3<f64>],
-    pub root_target: &'a [Vector3<f64>],
+    pub root_target: &'a [Isometry3<f64>],
     pub points: &'a [MeasuredPoint],
 }
 
@@ -127,8 +135,11 @@ pub fn measure(input: &FidelityInput) -> Result<Fidelity, RetargetError> {
         let e: Vec<f64> = (0..n).map(|f| ((links[f][p.link] * Point3::from(p.point_in_link)).coords - p.human_target_in_world[f]).norm() * 1000.0).collect();
         position_error_mm.insert(input.model.links[p.link].name.clone(), error_stats(&e));
     }
-    let dev: Vec<f64> = (0..n).map(|f| (root[f] - input.root_target[f]).norm() * 1000.0).collect();
+    let target: Vec<Vector3<f64>> = input.root_target.iter().map(|t| t.translation.vector).collect();
+    let dev: Vec<f64> = (0..n).map(|f| (root[f] - target[f]).norm() * 1000.0).collect();
     let (dev_max_frame, dev_max) = arg_max(&dev);
+    let heading_dev: Vec<f64> = (0..n).map(|f| wrap_pi(heading(&input.robot.world_from_root(f).rotation) - heading(&input.root_target[f].rotation)).abs().to_degrees()).collect();
+    let (heading_max_frame, heading_max) = arg_max(&heading_dev);
     let human_joints: Vec<Vec<Vector3<f64>>> =
         BodyJoint::ALL.iter().filter_map(|j| (0..n).map(|f| input.human.canonical_position(f, *j)).collect::<Option<Vec<_>>>()).collect();
     let robot_links: Vec<Vec<Vector3<f64>>> = (0..input.model.links.len()).map(|l| (0..n).map(|f| links[f][l].translation.vector).collect()).collect();
@@ -147,8 +158,11 @@ pub fn measure(input: &FidelityInput) -> Result<Fidelity, RetargetError> {
         root_deviation_median_mm: median(&mut dev.clone()).unwrap_or(0.0),
         root_deviation_max_mm: dev_max,
         root_deviation_max_frame: dev_max_frame,
-        root_deviation_xy_max_mm: (0..n).map(|f| (root[f] - input.root_target[f]).xy().norm() * 1000.0).fold(0.0, f64::max),
-        root_deviation_z_max_mm: (0..n).map(|f| (root[f].z - input.root_target[f].z).abs() * 1000.0).fold(0.0, f64::max),
+        root_deviation_xy_max_mm: (0..n).map(|f| (root[f] - target[f]).xy().norm() * 1000.0).fold(0.0, f64::max),
+        root_deviation_z_max_mm: (0..n).map(|f| (root[f].z - target[f].z).abs() * 1000.0).fold(0.0, f64::max),
+        root_heading_deviation_median_deg: median(&mut heading_dev.clone()).unwrap_or(0.0),
+        root_heading_deviation_max_deg: heading_max,
+        root_heading_deviation_max_frame: heading_max_frame,
         root_jumps: root_jumps(root, input.human_pelvis, s),
         pelvis_acceleration: AccelerationPeak { robot_max_g, robot_max_frame, human_max_g, human_max_frame },
         link_acceleration: AccelerationPeak { robot_max_g: robot_link_g, robot_max_frame: robot_link_frame, human_max_g: human_link_g, human_max_frame: human_link_frame },
@@ -157,6 +171,13 @@ pub fn measure(input: &FidelityInput) -> Result<Fidelity, RetargetError> {
         jerk_ratio: if human_jerk > 0.0 { mean_jerk(&robot_links, fps) / (s * human_jerk) } else { f64::NAN },
         jerk_ratio_link_mix: if human_jerk > 0.0 { link_mix_jerk / (s * human_jerk) } else { f64::NAN },
     })
+}
+
+/// Heading of a pelvis frame (rad): the yaw of its y axis (toward the left hip) less 90°, which
+/// a forward bend leaves horizontal where it tips the x axis toward the vertical.
+fn heading(r: &UnitQuaternion<f64>) -> f64 {
+    let y = r * Vector3::y();
+    y.y.atan2(y.x) - std::f64::consts::FRAC_PI_2
 }
 
 /// s minimising Σ|r_xy − r̄_xy − s·(h_xy − h̄_xy)|²; `None` when the human path spreads less
@@ -266,6 +287,22 @@ mod tests {
         assert!((link_mix_jerk(&links, &points) - (5.0 * 30.0 + 2.0 * 2.0) / 7.0).abs() < 1e-12);
         assert_eq!(link_mix_jerk(&[], &points), 0.0);
         assert_eq!(link_mix_jerk(&links, &[]), 0.0);
+    }
+
+    #[test]
+    fn a_pelvis_heading_is_its_turn_about_the_vertical_and_a_forward_bend_keeps_it() {
+        let yaw = |deg: f64| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), deg.to_radians());
+        let pitch = |deg: f64| UnitQuaternion::from_axis_angle(&Vector3::y_axis(), deg.to_radians());
+        let roll = |deg: f64| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), deg.to_radians());
+        for h in [-170.0, -30.0, 0.0, 45.0, 120.0] {
+            // upright, bent 85° forward, leaning 20° sideways: one heading
+            for r in [yaw(h), yaw(h) * pitch(85.0), yaw(h) * roll(20.0)] {
+                assert!(wrap_pi(heading(&r) - h.to_radians()).abs() < 0.02, "{h}°: read {}", heading(&r).to_degrees());
+            }
+        }
+        // the x axis alone would read a bent pelvis's heading as noise: at 89.9° forward a
+        // 1 mm sideways wobble of its tip turns it by 30°
+        assert!(wrap_pi(heading(&(yaw(30.0) * pitch(89.9))) - heading(&yaw(30.0))).abs() < 1e-9);
     }
 
     #[test]

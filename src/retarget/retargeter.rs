@@ -352,7 +352,7 @@ fn figures(human: &HumanMotion, targets: &HumanTargets, plan: &TaskPlan, motion:
         }
     }
     let human_sliding = crate::validate::MeanP95 { mean: crate::validate::mean(&hs), p95: crate::validate::percentile(&hs, 95.0) };
-    let root_targets: Vec<Vector3<f64>> = plan.frames.iter().map(|t| t.root_target.translation.vector).collect();
+    let root_targets: Vec<nalgebra::Isometry3<f64>> = plan.frames.iter().map(|t| t.root_target).collect();
     let fidelity = fidelity::measure(&FidelityInput { human, robot: motion, model, scale: s, human_pelvis: &plan.human_pelvis, root_target: &root_targets, points: &plan.measured })?;
     Ok(RetargetStats {
         frames: n,
