@@ -208,6 +208,28 @@ pub fn median(v: &mut [f64]) -> Option<f64> {
     Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
 }
 
+/// An angle wrapped into [−π, π).
+pub fn wrap_pi(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+/// Gaussian-weighted average of each sample and its neighbours within 3σ (σ in samples),
+/// weights renormalised at the ends.
+pub fn gaussian_smoothed(x: &[f64], sigma: f64) -> Vec<f64> {
+    let r = (3.0 * sigma).ceil() as isize;
+    (0..x.len() as isize)
+        .map(|i| {
+            let (mut sum, mut w) = (0.0, 0.0);
+            for k in (i - r).max(0)..=(i + r).min(x.len() as isize - 1) {
+                let g = (-((k - i) as f64).powi(2) / (2.0 * sigma * sigma)).exp();
+                sum += g * x[k as usize];
+                w += g;
+            }
+            sum / w
+        })
+        .collect()
+}
+
 /// Smootherstep on [0, 1] (clamped): 0 → 1 with zero first and second derivatives at both ends,
 /// the fade the retargeter's plant offsets and the world stage's foot holds share.
 pub fn smootherstep(u: f64) -> f64 {

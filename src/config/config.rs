@@ -178,6 +178,11 @@ pub struct GroundSection {
     /// The longest a step may take to count as one (s; default 0.5: a quick re-placement of the
     /// foot; a slower move is the estimate drifting).
     pub foot_lock_step_s: f64,
+    /// A flat contact (heel and toe down) whose seen heel → toe heading turns by at least this
+    /// over the contact turns with it, about its least-moving point, instead of holding one pose
+    /// (rad; default 0.5 ≈ 30°: a stance's heading wanders a few degrees; a spin on one foot
+    /// turns it by hundreds). 0 = always hold.
+    pub foot_lock_turn_rad: f64,
 }
 
 /// The sliding-window smoother (src/smooth/, docs/world_motion.md): weights of its energy,
@@ -274,6 +279,7 @@ impl Default for GroundSection {
             foot_lock_spread_s: 0.25,
             foot_lock_step_m: 0.1,
             foot_lock_step_s: 0.5,
+            foot_lock_turn_rad: 1.0,
         }
     }
 }

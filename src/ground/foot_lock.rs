@@ -15,7 +15,7 @@
 use nalgebra::Vector3;
 
 use super::contact_likelihood;
-use crate::body::{BodyJoint, HumanMotion, JointSource, smootherstep};
+use crate::body::{BodyJoint, HumanMotion, JointSource, gaussian_smoothed, smootherstep, wrap_pi};
 
 /// When a foot locks: its contact likelihood's scales and the lock's ramp.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,15 +31,20 @@ pub struct FootLockSettings {
     /// Holds at least this far apart, joined within `step_s`, are two contacts (m; 0 = never split).
     pub step_m: f64,
     pub step_s: f64,
+    /// A flat contact whose heading turns by at least this turns with it (rad; 0 = never).
+    pub turn_rad: f64,
 }
 
 /// What locking did to one motion.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct FootLockFigures {
     /// The largest horizontal move of a foot (m).
     pub max_shift_m: f64,
     /// Frames where some foot was moved.
     pub locked_frames: usize,
+    /// Per frame, whether the left and right foot turn on the floor there (`turning_holds`:
+    /// the frames whose held heading moves).
+    pub turning: Vec<[bool; 2]>,
 }
 
 /// The joints of one leg, as skeleton indices.
@@ -416,7 +421,9 @@ fn segment(cost_in: &[f64], cost_out: f64, switch: f64) -> Vec<bool> {
 /// between runs, the offsets it had at the ends of the runs on either side, each faded out by a
 /// smootherstep over L = min(gap, `spread_frames`) frames and summed (a short swing goes from
 /// one hold's offset to the next; a long one follows the point as seen in its middle).
-fn offsets(points: &[Vector3<f64>], contact: &[bool], spread_frames: usize) -> Vec<Vector3<f64>> {
+/// A frame whose `turned` target is set goes there instead of to its run's mean (a turning
+/// contact, `turning_holds`).
+fn offsets(points: &[Vector3<f64>], contact: &[bool], spread_frames: usize, turned: &[Option<Vector3<f64>>]) -> Vec<Vector3<f64>> {
     let n = points.len();
     let runs = runs(contact);
     let mut out = vec![Vector3::zeros(); n];
@@ -425,7 +432,7 @@ fn offsets(points: &[Vector3<f64>], contact: &[bool], spread_frames: usize) -> V
     for &(a, b) in &runs {
         let hold = points[a..b].iter().sum::<Vector3<f64>>() / (b - a) as f64;
         for k in a..b {
-            out[k] = hold - points[k];
+            out[k] = turned.get(k).copied().flatten().unwrap_or(hold) - points[k];
         }
         ends.push((out[a], out[b - 1]));
     }
@@ -447,12 +454,159 @@ fn offsets(points: &[Vector3<f64>], contact: &[bool], spread_frames: usize) -> V
     out
 }
 
+/// The pelvis heading per frame (rad, unwrapped over the clip): the yaw of the right → left hip
+/// line less 90°. None without both hips.
+fn pelvis_headings(motion: &HumanMotion) -> Option<Vec<f64>> {
+    let (l, r) = (joint(motion, BodyJoint::LeftHip)?, joint(motion, BodyJoint::RightHip)?);
+    let mut out: Vec<f64> = Vec::with_capacity(motion.n_frames);
+    for f in 0..motion.n_frames {
+        let d = (motion.position(f, l) - motion.position(f, r)).xy();
+        let y = d.y.atan2(d.x) - std::f64::consts::FRAC_PI_2;
+        out.push(match out.last() {
+            Some(&p) => p + wrap_pi(y - p),
+            None => y,
+        });
+    }
+    Some(out)
+}
+
+/// Per frame, where heel, toe and ankle go in a contact that turns on the floor. In each run of
+/// `down` (heel or toe down) the seen heel → toe heading ψ (unwrapped, smoothed over σ = 1
+/// frame) is searched for quick steps of at least `turn_rad` (`local_steps`, within
+/// `max_step_frames`) that the pelvis turns with; the foot then holds each stretch's median
+/// heading, the steps eased over σ = 2 frames, about its least-moving point m (the point
+/// h + λ(t − h) of least spread over the run, λ in [0, 1], held at its mean), each of the three
+/// at its mean place in the turning foot's frame (heights at their means). None where a run
+/// has no such step: it holds its mean, as before. A spin on one foot held at one heading left
+/// the robot's hip yaw wound at its limit and its pelvis 61° off the human's (the reconstructed
+/// spinning kick turned its support foot 740° over one 305-frame contact).
+fn turning_holds(points: [&[Vector3<f64>]; 3], down: &[bool], pelvis_heading: Option<&[f64]>, turn_rad: f64, max_step_frames: usize) -> [Vec<Option<Vector3<f64>>>; 3] {
+    let n = down.len();
+    let mut out = [vec![None; n], vec![None; n], vec![None; n]];
+    if turn_rad <= 0.0 {
+        return out;
+    }
+    let [heels, toes, ankles] = points;
+    for (a, b) in runs(down) {
+        // the seen heading, unwrapped; a frame whose heel and toe stand (almost) on one
+        // vertical keeps the last heading
+        let mut heading: Vec<f64> = Vec::with_capacity(b - a);
+        for f in a..b {
+            let d = (toes[f] - heels[f]).xy();
+            let y = (d.norm() > 0.01).then(|| d.y.atan2(d.x));
+            heading.push(match (y, heading.last()) {
+                (Some(y), Some(&l)) => l + wrap_pi(y - l),
+                (Some(y), None) => y,
+                (None, Some(&l)) => l,
+                (None, None) => 0.0,
+            });
+        }
+        // the turns: the heading's quick steps (a slow drift of the seen heading is the
+        // estimate's bias, and the foot keeps one heading through it); between them the foot
+        // holds each stretch's mean heading, the steps eased over a few frames
+        let seen_smooth = gaussian_smoothed(&heading, 1.0);
+        let as_points: Vec<Vector3<f64>> = seen_smooth.iter().map(|y| Vector3::new(*y, 0.0, 0.0)).collect();
+        // a foot turns on the floor with the body: a step is kept only where the pelvis turns
+        // the same way by at least half as much over it (± half a step's time), or the seen
+        // foot swivelling under a still body is the estimate's noise. A fast spin's seen turn
+        // is ambiguous by whole turns (a 7 cm foot read 300° as −59°): each step takes the
+        // whole-turn branch nearest the pelvis's turn, and the headings after it move with it
+        let Some(pelvis) = pelvis_heading else { continue };
+        let mut seen_smooth = seen_smooth;
+        // (cut, the step's first and end frames): a stretch's heading is its median between the
+        // steps' crossings, the heading cut over at each crossing's middle
+        let mut cuts = vec![(0, 0, 0)];
+        for (first, end) in local_steps(&as_points, 0, b - a, turn_rad, max_step_frames) {
+            let measured = seen_smooth[end.min(b - a - 1)] - seen_smooth[first.saturating_sub(1)];
+            let body = pelvis[(a + end + max_step_frames / 2).min(b - 1)] - pelvis[(a + first).saturating_sub(max_step_frames / 2).max(a)];
+            let whole = ((body - measured) / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+            let foot = measured + whole;
+            if body * foot.signum() < 0.5 * foot.abs() {
+                continue;
+            }
+            let cut = (first + end) / 2;
+            seen_smooth[cut..].iter_mut().for_each(|y| *y += whole);
+            cuts.push((cut, first, end));
+        }
+        if cuts.len() == 1 {
+            continue;
+        }
+        cuts.push((b - a, b - a, b - a));
+        let mut stepped = vec![0.0; b - a];
+        for w in cuts.windows(2) {
+            let ((from, _, settled), (to, moving, _)) = (w[0], w[1]);
+            // the median: the stretch's ends still hold the ramps into and out of its steps
+            let held = crate::body::median(&mut seen_smooth[settled..moving.max(settled + 1)].to_vec()).unwrap_or(0.0);
+            stepped[from..to].iter_mut().for_each(|y| *y = held);
+        }
+        let heading = gaussian_smoothed(&stepped, 2.0);
+        // the least-moving point of the heel → toe line: λ minimising the spread of h + λ·d
+        let m = (b - a) as f64;
+        let mean = |v: &mut dyn Iterator<Item = nalgebra::Vector2<f64>>| v.fold(nalgebra::Vector2::zeros(), |s, x| s + x) / m;
+        let (h_mean, d_mean) = (mean(&mut (a..b).map(|f| heels[f].xy())), mean(&mut (a..b).map(|f| (toes[f] - heels[f]).xy())));
+        let (mut cov, mut var) = (0.0, 0.0);
+        for f in a..b {
+            let (h, d) = (heels[f].xy() - h_mean, (toes[f] - heels[f]).xy() - d_mean);
+            cov += h.dot(&d);
+            var += d.dot(&d);
+        }
+        let lambda = if var > 1e-12 { (-cov / var).clamp(0.0, 1.0) } else { 0.5 };
+        let pivot = |f: usize| heels[f].xy() + lambda * (toes[f] - heels[f]).xy();
+        let centre = mean(&mut (a..b).map(pivot));
+        // each point's mean place in the foot's own (heading) frame about the pivot, from the
+        // seen, unsmoothed heading's frame
+        let seen_heading = |f: usize| {
+            let d = (toes[f] - heels[f]).xy();
+            if d.norm() > 0.01 { d.y.atan2(d.x) } else { heading[f - a] }
+        };
+        for (p, track) in [heels, toes, ankles].into_iter().enumerate() {
+            let local = mean(&mut (a..b).map(|f| nalgebra::Rotation2::new(-seen_heading(f)) * (track[f].xy() - pivot(f))));
+            let z = (a..b).map(|f| track[f].z).sum::<f64>() / m;
+            for f in a..b {
+                let at = centre + nalgebra::Rotation2::new(heading[f - a]) * local;
+                out[p][f] = Some(Vector3::new(at.x, at.y, z));
+            }
+        }
+    }
+    out
+}
+
+/// The steps of the run [a, b) found locally, for a run that may step many times (a spin on
+/// one foot, three in a row): at each frame k whose means over the `w` frames before and after
+/// differ by at least `step_m`, and by the most within ±w, `step_at` judges the window [k − w,
+/// k + w) alone (its quickness and wander tests). Returns each step's crossing frames.
+fn local_steps(points: &[Vector3<f64>], a: usize, b: usize, step_m: f64, w: usize) -> Vec<(usize, usize)> {
+    let w = w.max(MIN_HOLD_FRAMES);
+    if b - a < 2 * MIN_HOLD_FRAMES + 1 {
+        return Vec::new();
+    }
+    let change = |k: usize| (hold_xy(points, k.saturating_sub(w).max(a), k) - hold_xy(points, k, (k + w).min(b))).norm();
+    let changes: Vec<f64> = (a..b).map(|k| if k - a >= MIN_HOLD_FRAMES && b - k >= MIN_HOLD_FRAMES { change(k) } else { 0.0 }).collect();
+    let mut out: Vec<(usize, usize)> = Vec::new();
+    for k in a..b {
+        let c = changes[k - a];
+        let (lo, hi) = (k.saturating_sub(w).max(a), (k + w + 1).min(b));
+        // the largest change within ±w (the first of equals)
+        if c < step_m || (lo..hi).any(|j| changes[j - a] > c || (changes[j - a] == c && j < k)) {
+            continue;
+        }
+        let (wa, wb) = (k.saturating_sub(w).max(a), (k + w).min(b));
+        if let Some(step) = step_at(points, wa, k, wb, step_m, w)
+            && out.last().is_none_or(|l| l.1 <= step.0)
+        {
+            out.push(step);
+        }
+    }
+    out
+}
+
 /// Locks every foot's contacts in place (world frame, ground at z = 0).
 pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFigures {
     let n = motion.n_frames;
     let nj = motion.n_joints();
-    let mut figures = FootLockFigures::default();
+    let mut figures = FootLockFigures { turning: vec![[false; 2]; n], ..FootLockFigures::default() };
     let mut moved = vec![false; n];
+    let pelvis_heading = pelvis_headings(motion);
     for side in 0..2 {
         let Some(leg) = leg(motion, side) else { continue };
         let heel_at = |m: &HumanMotion, f: usize| match leg.heel {
@@ -471,7 +625,19 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
         // the ankle holds while the foot is flat (heel and toe down): a planted foot keeps its
         // shape; on a toe-off it follows its seen path about the held toe
         let flat: Vec<bool> = heel_down.iter().zip(&toe_down).map(|(h, t)| *h && *t).collect();
-        let d = [offsets(&heels, &heel_down, spread), offsets(&toes, &toe_down, spread), offsets(&ankles, &flat, spread)];
+        // (over the frames either point is down: a spin on the ball of the foot lifts the heel,
+        // or moves it too fast to read as down)
+        let down: Vec<bool> = heel_down.iter().zip(&toe_down).map(|(h, t)| *h || *t).collect();
+        let turned = turning_holds([&heels, &toes, &ankles], &down, pelvis_heading.as_deref(), cfg.turn_rad, (cfg.step_s * motion.fps).round() as usize);
+        for f in 1..n {
+            if let (Some(now), Some(before)) = (turned[1][f], turned[1][f - 1])
+                && let (Some(h), Some(hb)) = (turned[0][f], turned[0][f - 1])
+            {
+                let turn = wrap_pi((now - h).xy().y.atan2((now - h).x) - (before - hb).xy().y.atan2((before - hb).x));
+                figures.turning[f][side] = turn.abs() > 1e-3;
+            }
+        }
+        let d = [offsets(&heels, &heel_down, spread, &turned[0]), offsets(&toes, &toe_down, spread, &turned[1]), offsets(&ankles, &flat, spread, &turned[2])];
         let heel_joint = match leg.heel {
             JointSource::Joint(h) => Some(h),
             JointSource::HeelBelowAnkle { .. } => None, // derived from the ankle: moved with it
@@ -516,7 +682,7 @@ mod tests {
         split_contacts(points, &seen_contacts(points, sole_z, fps, cfg), fps, cfg)
     }
 
-    const SETTINGS: FootLockSettings = FootLockSettings { sigma_h_m: 0.05, sigma_v_m_per_s: 1.0, threshold: 0.5, switch_cost: 4.0, spread_s: 0.25, step_m: 0.1, step_s: 0.5 };
+    const SETTINGS: FootLockSettings = FootLockSettings { sigma_h_m: 0.05, sigma_v_m_per_s: 1.0, threshold: 0.5, switch_cost: 4.0, spread_s: 0.25, step_m: 0.1, step_s: 0.5, turn_rad: 0.5 };
 
     /// Lifts the left foot by `dz` on every frame.
     fn lift_left(m: &mut HumanMotion, dz: f64) {
@@ -685,6 +851,71 @@ mod tests {
         assert_eq!(toe, toe_seen);
     }
 
+    /// A foot planted for 60 frames, turning by `turn(f)` about its toe (heel 8 cm behind, the
+    /// ankle above the heel): heels, toes, ankles.
+    fn turning_foot(turn: impl Fn(usize) -> f64) -> [Vec<Vector3<f64>>; 3] {
+        let at = |f: usize, back: f64, up: f64| Vector3::new(0.3 - back * turn(f).cos(), 0.2 - back * turn(f).sin(), up);
+        [(0..60).map(|f| at(f, 0.08, 0.0)).collect(), (0..60).map(|f| at(f, 0.0, 0.0)).collect(), (0..60).map(|f| at(f, 0.07, 0.08)).collect()]
+    }
+
+    #[test]
+    fn a_foot_spinning_with_the_body_turns_with_it_and_a_drifting_or_lone_swivel_is_held() {
+        let spin = |f: usize| std::f64::consts::PI * ((f as f64 - 28.0) / 4.0).clamp(0.0, 1.0);
+        let [heels, toes, ankles] = turning_foot(spin);
+        let flat = vec![true; 60];
+        let pelvis: Vec<f64> = (0..60).map(|f| 0.1 + 1.1 * spin(f)).collect();
+        let [heel, toe, ankle] = turning_holds([&heels, &toes, &ankles], &flat, Some(&pelvis), 1.0, 15);
+        let heading = |f: usize| {
+            let d = (toe[f].unwrap() - heel[f].unwrap()).xy();
+            d.y.atan2(d.x)
+        };
+        // held at each side's heading, turned through the spin, the toe it turns about in place
+        assert!(heading(5).abs() < 0.05 && wrap_pi(heading(55) - std::f64::consts::PI).abs() < 0.05, "{} → {}", heading(5), heading(55));
+        assert!((0..60).all(|f| (toe[f].unwrap() - toes[f]).xy().norm() < 0.01), "the toe moved");
+        // the ankle 7 cm behind the toe in the turned foot, at its own height
+        assert!((0..60).all(|f| {
+            let (t, h) = (toe[f].unwrap(), heel[f].unwrap());
+            (ankle[f].unwrap().xy() - (t.xy() - 0.07 * (t - h).xy().normalize())).norm() < 0.005 && (ankle[f].unwrap().z - 0.08).abs() < 1e-9
+        }), "the ankle left its place in the foot");
+        // never more than 60° in a frame: a plan following it can tell its direction
+        assert!((1..60).all(|f| wrap_pi(heading(f) - heading(f - 1)).abs() < 1.05));
+        // the same swivel under a still body is the estimate's noise: held
+        let still = vec![0.1; 60];
+        assert!(turning_holds([&heels, &toes, &ankles], &flat, Some(&still), 1.0, 15)[0].iter().all(|t| t.is_none()));
+        // a slow 60° drift with the body over the whole contact is not a turn: held
+        let [heels, toes, ankles] = turning_foot(|f| 1.05 * f as f64 / 59.0);
+        let drifting: Vec<f64> = (0..60).map(|f| 1.05 * f as f64 / 59.0).collect();
+        assert!(turning_holds([&heels, &toes, &ankles], &flat, Some(&drifting), 1.0, 15)[0].iter().all(|t| t.is_none()));
+    }
+
+    #[test]
+    fn a_body_spinning_on_one_foot_turns_that_foot_and_marks_its_turn() {
+        // a standing body turned half round about its left toe over frames 24–40 (its heel,
+        // 20 cm back, at 1.2 m/s)
+        let (skeleton, canonical) = BodyJoint::skeleton();
+        let spin = |f: usize| std::f64::consts::PI * ((f as f64 - 24.0) / 16.0).clamp(0.0, 1.0);
+        let mut pose = crate::body::test_pose(0.0, 0.0);
+        // standing on the left foot, the right one held 15 cm up
+        for j in [BodyJoint::RightAnkle, BodyJoint::RightHeel, BodyJoint::RightToe] {
+            pose[j.index()].z += 0.15;
+        }
+        let toe = pose[BodyJoint::LeftToe.index()];
+        let mut positions = Vec::new();
+        for f in 0..60 {
+            let r = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), spin(f));
+            positions.extend(pose.iter().map(|p| toe + r * (p - toe)));
+        }
+        let mut m = HumanMotion { skeleton, fps: 30.0, n_frames: 60, positions, rotations: None, canonical, kind: "test".into() };
+        let figures = lock_feet(&mut m, &SETTINGS);
+        let turning: Vec<usize> = (0..60).filter(|&f| figures.turning[f][0]).collect();
+        assert!(!turning.is_empty() && turning.iter().all(|f| (20..44).contains(f)), "left turning frames {turning:?}");
+        assert!((0..60).all(|f| !figures.turning[f][1]), "the right foot swung round in the air");
+        let at = |f: usize, j: BodyJoint| m.canonical_position(f, j).unwrap();
+        let heading = |f: usize| (at(f, BodyJoint::LeftToe) - at(f, BodyJoint::LeftHeel)).xy();
+        assert!(heading(5).angle(&Vector3::x().xy()) < 0.05 && heading(55).angle(&(-Vector3::x().xy())) < 0.05, "{} → {}", heading(5), heading(55));
+        assert!((0..60).all(|f| (at(f, BodyJoint::LeftToe) - toe).xy().norm() < 0.01), "the toe it turns about stays");
+    }
+
     #[test]
     fn a_heel_circling_the_planted_toe_is_a_pivot_and_keeps_its_step() {
         let b = |s: &str| s.chars().map(|c| c == '1').collect::<Vec<bool>>();
@@ -763,7 +994,7 @@ mod tests {
         // a point seen drifting 1 cm/frame along x; in contact on frames 0–9 and 30–39
         let points: Vec<Vector3<f64>> = (0..40).map(|f| Vector3::new(0.01 * f as f64, 0.0, 0.0)).collect();
         let contact: Vec<bool> = (0..40).map(|f| f < 10 || f >= 30).collect();
-        let d = offsets(&points, &contact, 6);
+        let d = offsets(&points, &contact, 6, &[]);
         // held: the runs' means (x = 0.045 and 0.345)
         for f in (0..10).chain(30..40) {
             let hold = if f < 10 { 0.045 } else { 0.345 };

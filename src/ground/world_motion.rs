@@ -80,7 +80,7 @@ pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, sour
         } else {
             (motion, None, None)
         };
-        let super::RootSolution { offsets, contact } =
+        let super::RootSolution { offsets, mut contact } =
             ground_root(&motion, &camera_in_world.coords, &weights, cfg.optimise_root).ok_or_else(|| GroundError::Solve { source_name: source_name.into(), reason: format!("track {}", seg.track_id) })?;
         let n = motion.n_joints();
         for (f, d) in offsets.iter().enumerate() {
@@ -89,8 +89,19 @@ pub fn run(obs: &Observations, cfg: &GroundSection, smooth: &SmoothSection, sour
             }
         }
         if cfg.foot_lock {
-            let settings = super::FootLockSettings { sigma_h_m: cfg.foot_lock_sigma_m, sigma_v_m_per_s: cfg.contact_speed_sigma_m_per_s, threshold: cfg.foot_lock_threshold, switch_cost: cfg.foot_lock_switch_cost, spread_s: cfg.foot_lock_spread_s, step_m: cfg.foot_lock_step_m, step_s: cfg.foot_lock_step_s };
-            super::lock_feet(&mut motion, &settings);
+            let settings = super::FootLockSettings { sigma_h_m: cfg.foot_lock_sigma_m, sigma_v_m_per_s: cfg.contact_speed_sigma_m_per_s, threshold: cfg.foot_lock_threshold, switch_cost: cfg.foot_lock_switch_cost, spread_s: cfg.foot_lock_spread_s, step_m: cfg.foot_lock_step_m, step_s: cfg.foot_lock_step_s, turn_rad: cfg.foot_lock_turn_rad };
+            // a foot turning on the floor leaves its contact for those frames: a robot's flat
+            // sole cannot spin under load, so its plan lifts it over the turn and plants it
+            // again after (the reconstructed spinning kick's stance sole otherwise slid 25 mm a
+            // frame through each spin)
+            let figures = super::lock_feet(&mut motion, &settings);
+            for (c, turning) in contact.iter_mut().zip(&figures.turning) {
+                for side in 0..2 {
+                    if turning[side] {
+                        c[side] = 0.0;
+                    }
+                }
+            }
         }
         let mean_lean_deg = mean_lean_deg(&motion);
         people.push(WorldPerson {

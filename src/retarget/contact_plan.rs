@@ -11,7 +11,7 @@
 
 use nalgebra::{Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
 
-use crate::body::smootherstep;
+use crate::body::{gaussian_smoothed, smootherstep, wrap_pi};
 use crate::config::RetargetSection;
 
 use super::HumanFoot;
@@ -53,23 +53,6 @@ fn unwrapped(headings: &[f64]) -> Vec<f64> {
         });
     }
     out
-}
-
-/// Gaussian-weighted average of each sample and its neighbours within 3σ (σ in samples),
-/// weights renormalised at the ends.
-fn gaussian_smoothed(x: &[f64], sigma: f64) -> Vec<f64> {
-    let r = (3.0 * sigma).ceil() as isize;
-    (0..x.len() as isize)
-        .map(|i| {
-            let (mut sum, mut w) = (0.0, 0.0);
-            for k in (i - r).max(0)..=(i + r).min(x.len() as isize - 1) {
-                let g = (-((k - i) as f64).powi(2) / (2.0 * sigma * sigma)).exp();
-                sum += g * x[k as usize];
-                w += g;
-            }
-            sum / w
-        })
-        .collect()
 }
 
 /// The foot point c (in the foot's heading frame, xy) that moves least while the foot's
@@ -175,11 +158,6 @@ type PlantOffset = (Vector3<f64>, f64);
 
 fn offset_at(human: &FootPose, plant: &FootPose) -> PlantOffset {
     (plant.0 - human.0, wrap_pi(yaw_of(&plant.1) - yaw_of(&human.1)))
-}
-
-/// An angle in [−π, π).
-pub(super) fn wrap_pi(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
 /// One contact's frames and its plant's offsets from the human foot at its first and last frame.

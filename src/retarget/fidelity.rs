@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 
-use super::contact_plan::wrap_pi;
+use crate::body::wrap_pi;
 use serde::Serialize;
 
 use super::RetargetError;
