@@ -213,6 +213,18 @@ pub fn wrap_pi(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
+/// Headings unwrapped to a continuous sequence (rad).
+pub fn unwrapped(headings: &[f64]) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::with_capacity(headings.len());
+    for &y in headings {
+        out.push(match out.last() {
+            Some(prev) => prev + wrap_pi(y - prev),
+            None => y,
+        });
+    }
+    out
+}
+
 /// Gaussian-weighted average of each sample and its neighbours within 3σ (σ in samples),
 /// weights renormalised at the ends.
 pub fn gaussian_smoothed(x: &[f64], sigma: f64) -> Vec<f64> {

@@ -13,6 +13,6 @@ pub use body_error::BodyError;
 pub use body_joint::{BodyJoint, CanonicalMap, JointSource};
 #[cfg(test)]
 pub(crate) use body_joint::test_pose;
-pub use human_motion::{HumanMotion, gaussian_smoothed, median, smootherstep, wrap_pi};
+pub use human_motion::{HumanMotion, gaussian_smoothed, median, smootherstep, unwrapped, wrap_pi};
 pub use skeleton::Skeleton;
 pub use track_lock::{LockReport, bone_lengths, lock_bones};

@@ -15,7 +15,7 @@
 use nalgebra::Vector3;
 
 use super::contact_likelihood;
-use crate::body::{BodyJoint, HumanMotion, JointSource, gaussian_smoothed, smootherstep, wrap_pi};
+use crate::body::{BodyJoint, HumanMotion, JointSource, gaussian_smoothed, smootherstep, unwrapped};
 
 /// When a foot locks: its contact likelihood's scales and the lock's ramp.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,7 +31,7 @@ pub struct FootLockSettings {
     /// Holds at least this far apart, joined within `step_s`, are two contacts (m; 0 = never split).
     pub step_m: f64,
     pub step_s: f64,
-    /// A flat contact whose heading turns by at least this turns with it (rad; 0 = never).
+    /// A contact whose heading steps by at least this with the body turns with it (rad; 0 = never).
     pub turn_rad: f64,
 }
 
@@ -458,117 +458,131 @@ fn offsets(points: &[Vector3<f64>], contact: &[bool], spread_frames: usize, turn
 /// line less 90°. None without both hips.
 fn pelvis_headings(motion: &HumanMotion) -> Option<Vec<f64>> {
     let (l, r) = (joint(motion, BodyJoint::LeftHip)?, joint(motion, BodyJoint::RightHip)?);
-    let mut out: Vec<f64> = Vec::with_capacity(motion.n_frames);
-    for f in 0..motion.n_frames {
-        let d = (motion.position(f, l) - motion.position(f, r)).xy();
-        let y = d.y.atan2(d.x) - std::f64::consts::FRAC_PI_2;
-        out.push(match out.last() {
-            Some(&p) => p + wrap_pi(y - p),
-            None => y,
-        });
-    }
-    Some(out)
+    let yaws: Vec<f64> = (0..motion.n_frames)
+        .map(|f| {
+            let d = (motion.position(f, l) - motion.position(f, r)).xy();
+            d.y.atan2(d.x) - std::f64::consts::FRAC_PI_2
+        })
+        .collect();
+    Some(unwrapped(&yaws))
 }
 
-/// Per frame, where heel, toe and ankle go in a contact that turns on the floor. In each run of
-/// `down` (heel or toe down) the seen heel → toe heading ψ (unwrapped, smoothed over σ = 1
-/// frame) is searched for quick steps of at least `turn_rad` (`local_steps`, within
-/// `max_step_frames`) that the pelvis turns with; the foot then holds each stretch's median
-/// heading, the steps eased over σ = 2 frames, about its least-moving point m (the point
-/// h + λ(t − h) of least spread over the run, λ in [0, 1], held at its mean), each of the three
-/// at its mean place in the turning foot's frame (heights at their means). None where a run
-/// has no such step: it holds its mean, as before. A spin on one foot held at one heading left
-/// the robot's hip yaw wound at its limit and its pelvis 61° off the human's (the reconstructed
-/// spinning kick turned its support foot 740° over one 305-frame contact).
-fn turning_holds(points: [&[Vector3<f64>]; 3], down: &[bool], pelvis_heading: Option<&[f64]>, turn_rad: f64, max_step_frames: usize) -> [Vec<Option<Vector3<f64>>>; 3] {
+/// A contact that turns on the floor: per frame, where heel, toe and ankle go (None: the run
+/// holds its mean), and whether the foot's held heading moves there.
+struct TurningHolds {
+    targets: [Vec<Option<Vector3<f64>>>; 3],
+    turning: Vec<bool>,
+}
+
+/// The turns of each run of `down` (heel or toe down) and the foot's places through them: the
+/// seen heel → toe heading (`seen_heading`) stepped where it turns with the body
+/// (`stepped_heading`), the foot turned with it about its least-moving point (`place_turning`).
+/// A run without such a step holds its mean, as before. A spin on one foot held at one heading
+/// left the robot's hip yaw wound at its limit and its pelvis 61° off the human's (the
+/// reconstructed spinning kick turned its support foot 740° over one 305-frame contact).
+fn turning_holds(points: [&[Vector3<f64>]; 3], down: &[bool], pelvis_heading: Option<&[f64]>, turn_rad: f64, max_step_frames: usize) -> TurningHolds {
     let n = down.len();
-    let mut out = [vec![None; n], vec![None; n], vec![None; n]];
-    if turn_rad <= 0.0 {
-        return out;
-    }
-    let [heels, toes, ankles] = points;
+    let mut out = TurningHolds { targets: [vec![None; n], vec![None; n], vec![None; n]], turning: vec![false; n] };
+    let Some(pelvis) = pelvis_heading.filter(|_| turn_rad > 0.0) else { return out };
     for (a, b) in runs(down) {
-        // the seen heading, unwrapped; a frame whose heel and toe stand (almost) on one
-        // vertical keeps the last heading
-        let mut heading: Vec<f64> = Vec::with_capacity(b - a);
-        for f in a..b {
-            let d = (toes[f] - heels[f]).xy();
-            let y = (d.norm() > 0.01).then(|| d.y.atan2(d.x));
-            heading.push(match (y, heading.last()) {
-                (Some(y), Some(&l)) => l + wrap_pi(y - l),
-                (Some(y), None) => y,
-                (None, Some(&l)) => l,
-                (None, None) => 0.0,
-            });
-        }
-        // the turns: the heading's quick steps (a slow drift of the seen heading is the
-        // estimate's bias, and the foot keeps one heading through it); between them the foot
-        // holds each stretch's mean heading, the steps eased over a few frames
-        let seen_smooth = gaussian_smoothed(&heading, 1.0);
-        let as_points: Vec<Vector3<f64>> = seen_smooth.iter().map(|y| Vector3::new(*y, 0.0, 0.0)).collect();
-        // a foot turns on the floor with the body: a step is kept only where the pelvis turns
-        // the same way by at least half as much over it (± half a step's time), or the seen
-        // foot swivelling under a still body is the estimate's noise. A fast spin's seen turn
-        // is ambiguous by whole turns (a 7 cm foot read 300° as −59°): each step takes the
-        // whole-turn branch nearest the pelvis's turn, and the headings after it move with it
-        let Some(pelvis) = pelvis_heading else { continue };
-        let mut seen_smooth = seen_smooth;
-        // (cut, the step's first and end frames): a stretch's heading is its median between the
-        // steps' crossings, the heading cut over at each crossing's middle
-        let mut cuts = vec![(0, 0, 0)];
-        for (first, end) in local_steps(&as_points, 0, b - a, turn_rad, max_step_frames) {
-            let measured = seen_smooth[end.min(b - a - 1)] - seen_smooth[first.saturating_sub(1)];
-            let body = pelvis[(a + end + max_step_frames / 2).min(b - 1)] - pelvis[(a + first).saturating_sub(max_step_frames / 2).max(a)];
-            let whole = ((body - measured) / std::f64::consts::TAU).round() * std::f64::consts::TAU;
-            let foot = measured + whole;
-            if body * foot.signum() < 0.5 * foot.abs() {
-                continue;
-            }
-            let cut = (first + end) / 2;
-            seen_smooth[cut..].iter_mut().for_each(|y| *y += whole);
-            cuts.push((cut, first, end));
-        }
-        if cuts.len() == 1 {
-            continue;
-        }
-        cuts.push((b - a, b - a, b - a));
-        let mut stepped = vec![0.0; b - a];
-        for w in cuts.windows(2) {
-            let ((from, _, settled), (to, moving, _)) = (w[0], w[1]);
-            // the median: the stretch's ends still hold the ramps into and out of its steps
-            let held = crate::body::median(&mut seen_smooth[settled..moving.max(settled + 1)].to_vec()).unwrap_or(0.0);
-            stepped[from..to].iter_mut().for_each(|y| *y = held);
-        }
-        let heading = gaussian_smoothed(&stepped, 2.0);
-        // the least-moving point of the heel → toe line: λ minimising the spread of h + λ·d
-        let m = (b - a) as f64;
-        let mean = |v: &mut dyn Iterator<Item = nalgebra::Vector2<f64>>| v.fold(nalgebra::Vector2::zeros(), |s, x| s + x) / m;
-        let (h_mean, d_mean) = (mean(&mut (a..b).map(|f| heels[f].xy())), mean(&mut (a..b).map(|f| (toes[f] - heels[f]).xy())));
-        let (mut cov, mut var) = (0.0, 0.0);
-        for f in a..b {
-            let (h, d) = (heels[f].xy() - h_mean, (toes[f] - heels[f]).xy() - d_mean);
-            cov += h.dot(&d);
-            var += d.dot(&d);
-        }
-        let lambda = if var > 1e-12 { (-cov / var).clamp(0.0, 1.0) } else { 0.5 };
-        let pivot = |f: usize| heels[f].xy() + lambda * (toes[f] - heels[f]).xy();
-        let centre = mean(&mut (a..b).map(pivot));
-        // each point's mean place in the foot's own (heading) frame about the pivot, from the
-        // seen, unsmoothed heading's frame
-        let seen_heading = |f: usize| {
-            let d = (toes[f] - heels[f]).xy();
-            if d.norm() > 0.01 { d.y.atan2(d.x) } else { heading[f - a] }
-        };
-        for (p, track) in [heels, toes, ankles].into_iter().enumerate() {
-            let local = mean(&mut (a..b).map(|f| nalgebra::Rotation2::new(-seen_heading(f)) * (track[f].xy() - pivot(f))));
-            let z = (a..b).map(|f| track[f].z).sum::<f64>() / m;
-            for f in a..b {
-                let at = centre + nalgebra::Rotation2::new(heading[f - a]) * local;
-                out[p][f] = Some(Vector3::new(at.x, at.y, z));
-            }
+        let seen = seen_heading(points[0], points[1], a, b);
+        let Some(heading) = stepped_heading(&seen, &pelvis[a..b], turn_rad, max_step_frames) else { continue };
+        place_turning(points, a, b, &heading, &mut out.targets);
+        for f in a + 1..b {
+            out.turning[f] = (heading[f - a] - heading[f - a - 1]).abs() > 1e-3;
         }
     }
     out
+}
+
+/// The seen heel → toe heading over frames [a, b) (rad, unwrapped); a frame whose heel and toe
+/// stand (almost) on one vertical keeps the last heading.
+fn seen_heading(heels: &[Vector3<f64>], toes: &[Vector3<f64>], a: usize, b: usize) -> Vec<f64> {
+    let mut last = 0.0;
+    let raw: Vec<f64> = (a..b)
+        .map(|f| {
+            let d = (toes[f] - heels[f]).xy();
+            if d.norm() > 0.01 {
+                last = d.y.atan2(d.x);
+            }
+            last
+        })
+        .collect();
+    unwrapped(&raw)
+}
+
+/// The heading a turning contact holds (rad, per frame of the run), or None when it does not
+/// turn. The seen heading (smoothed over σ = 1 frame) is searched for quick steps of at least
+/// `turn_rad` (`local_steps`, within `max_step_frames`). A step is kept only where the pelvis
+/// turns the same way by at least half as much over it (± half a step's time): a foot
+/// swivelling under a still body is the estimate's noise. A fast spin's seen turn is ambiguous
+/// by whole turns (a 7 cm foot read 300° as −59°), so each step takes the whole-turn branch
+/// nearest the pelvis's turn and the headings after it move with it. Between the steps the foot
+/// holds each stretch's median heading (its ends still hold the ramps into and out of the
+/// steps), cut over at each crossing's middle and eased over σ = 2 frames; a slow drift of the
+/// seen heading is the estimate's bias, and the foot keeps one heading through it.
+fn stepped_heading(seen: &[f64], pelvis: &[f64], turn_rad: f64, max_step_frames: usize) -> Option<Vec<f64>> {
+    let len = seen.len();
+    let mut smooth = gaussian_smoothed(seen, 1.0);
+    let as_points: Vec<Vector3<f64>> = smooth.iter().map(|y| Vector3::new(*y, 0.0, 0.0)).collect();
+    // (cut, the step's first and end frames)
+    let mut cuts = vec![(0, 0, 0)];
+    for (first, end) in local_steps(&as_points, 0, len, turn_rad, max_step_frames) {
+        let measured = smooth[end.min(len - 1)] - smooth[first.saturating_sub(1)];
+        let body = pelvis[(end + max_step_frames / 2).min(len - 1)] - pelvis[first.saturating_sub(max_step_frames / 2)];
+        let whole = ((body - measured) / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+        let foot = measured + whole;
+        if body * foot.signum() < 0.5 * foot.abs() {
+            continue;
+        }
+        let cut = (first + end) / 2;
+        smooth[cut..].iter_mut().for_each(|y| *y += whole);
+        cuts.push((cut, first, end));
+    }
+    if cuts.len() == 1 {
+        return None;
+    }
+    cuts.push((len, len, len));
+    let mut stepped = vec![0.0; len];
+    for w in cuts.windows(2) {
+        let ((from, _, settled), (to, moving, _)) = (w[0], w[1]);
+        let held = crate::body::median(&mut smooth[settled..moving.max(settled + 1)].to_vec()).unwrap_or(0.0);
+        stepped[from..to].iter_mut().for_each(|y| *y = held);
+    }
+    Some(gaussian_smoothed(&stepped, 2.0))
+}
+
+/// Heel, toe and ankle of the run [a, b) turned with `heading` about the foot's least-moving
+/// point m (the point h + λ(t − h) of least spread over the run, λ in [0, 1], held at its
+/// mean), each at its mean place in the foot's own frame (heights at their means).
+fn place_turning(points: [&[Vector3<f64>]; 3], a: usize, b: usize, heading: &[f64], targets: &mut [Vec<Option<Vector3<f64>>>; 3]) {
+    let [heels, toes, _] = points;
+    let m = (b - a) as f64;
+    let mean = |v: &mut dyn Iterator<Item = nalgebra::Vector2<f64>>| v.fold(nalgebra::Vector2::zeros(), |s, x| s + x) / m;
+    // the least-moving point of the heel → toe line: λ minimising the spread of h + λ·d
+    let (h_mean, d_mean) = (mean(&mut (a..b).map(|f| heels[f].xy())), mean(&mut (a..b).map(|f| (toes[f] - heels[f]).xy())));
+    let (mut cov, mut var) = (0.0, 0.0);
+    for f in a..b {
+        let (h, d) = (heels[f].xy() - h_mean, (toes[f] - heels[f]).xy() - d_mean);
+        cov += h.dot(&d);
+        var += d.dot(&d);
+    }
+    let lambda = if var > 1e-12 { (-cov / var).clamp(0.0, 1.0) } else { 0.5 };
+    let pivot = |f: usize| heels[f].xy() + lambda * (toes[f] - heels[f]).xy();
+    let centre = mean(&mut (a..b).map(pivot));
+    // each point's mean place about the pivot in the frame of the seen, unsmoothed heading
+    let seen_heading = |f: usize| {
+        let d = (toes[f] - heels[f]).xy();
+        if d.norm() > 0.01 { d.y.atan2(d.x) } else { heading[f - a] }
+    };
+    for (track, out) in points.into_iter().zip(targets.iter_mut()) {
+        let local = mean(&mut (a..b).map(|f| nalgebra::Rotation2::new(-seen_heading(f)) * (track[f].xy() - pivot(f))));
+        let z = (a..b).map(|f| track[f].z).sum::<f64>() / m;
+        for f in a..b {
+            let at = centre + nalgebra::Rotation2::new(heading[f - a]) * local;
+            out[f] = Some(Vector3::new(at.x, at.y, z));
+        }
+    }
 }
 
 /// The steps of the run [a, b) found locally, for a run that may step many times (a spin on
@@ -628,14 +642,9 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
         // (over the frames either point is down: a spin on the ball of the foot lifts the heel,
         // or moves it too fast to read as down)
         let down: Vec<bool> = heel_down.iter().zip(&toe_down).map(|(h, t)| *h || *t).collect();
-        let turned = turning_holds([&heels, &toes, &ankles], &down, pelvis_heading.as_deref(), cfg.turn_rad, (cfg.step_s * motion.fps).round() as usize);
-        for f in 1..n {
-            if let (Some(now), Some(before)) = (turned[1][f], turned[1][f - 1])
-                && let (Some(h), Some(hb)) = (turned[0][f], turned[0][f - 1])
-            {
-                let turn = wrap_pi((now - h).xy().y.atan2((now - h).x) - (before - hb).xy().y.atan2((before - hb).x));
-                figures.turning[f][side] = turn.abs() > 1e-3;
-            }
+        let TurningHolds { targets: turned, turning } = turning_holds([&heels, &toes, &ankles], &down, pelvis_heading.as_deref(), cfg.turn_rad, (cfg.step_s * motion.fps).round() as usize);
+        for (figure, t) in figures.turning.iter_mut().zip(turning) {
+            figure[side] = t;
         }
         let d = [offsets(&heels, &heel_down, spread, &turned[0]), offsets(&toes, &toe_down, spread, &turned[1]), offsets(&ankles, &flat, spread, &turned[2])];
         let heel_joint = match leg.heel {
@@ -676,6 +685,7 @@ pub fn lock_feet(motion: &mut HumanMotion, cfg: &FootLockSettings) -> FootLockFi
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::body::wrap_pi;
 
     /// One point's contacts, split at its steps.
     fn contact_frames(points: &[Vector3<f64>], sole_z: &[f64], fps: f64, cfg: &FootLockSettings) -> Vec<bool> {
@@ -864,7 +874,7 @@ mod tests {
         let [heels, toes, ankles] = turning_foot(spin);
         let flat = vec![true; 60];
         let pelvis: Vec<f64> = (0..60).map(|f| 0.1 + 1.1 * spin(f)).collect();
-        let [heel, toe, ankle] = turning_holds([&heels, &toes, &ankles], &flat, Some(&pelvis), 1.0, 15);
+        let [heel, toe, ankle] = turning_holds([&heels, &toes, &ankles], &flat, Some(&pelvis), 1.0, 15).targets;
         let heading = |f: usize| {
             let d = (toe[f].unwrap() - heel[f].unwrap()).xy();
             d.y.atan2(d.x)
@@ -881,11 +891,11 @@ mod tests {
         assert!((1..60).all(|f| wrap_pi(heading(f) - heading(f - 1)).abs() < 1.05));
         // the same swivel under a still body is the estimate's noise: held
         let still = vec![0.1; 60];
-        assert!(turning_holds([&heels, &toes, &ankles], &flat, Some(&still), 1.0, 15)[0].iter().all(|t| t.is_none()));
+        assert!(turning_holds([&heels, &toes, &ankles], &flat, Some(&still), 1.0, 15).targets[0].iter().all(|t| t.is_none()));
         // a slow 60° drift with the body over the whole contact is not a turn: held
         let [heels, toes, ankles] = turning_foot(|f| 1.05 * f as f64 / 59.0);
         let drifting: Vec<f64> = (0..60).map(|f| 1.05 * f as f64 / 59.0).collect();
-        assert!(turning_holds([&heels, &toes, &ankles], &flat, Some(&drifting), 1.0, 15)[0].iter().all(|t| t.is_none()));
+        assert!(turning_holds([&heels, &toes, &ankles], &flat, Some(&drifting), 1.0, 15).targets[0].iter().all(|t| t.is_none()));
     }
 
     #[test]

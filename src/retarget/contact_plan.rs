@@ -11,7 +11,7 @@
 
 use nalgebra::{Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
 
-use crate::body::{gaussian_smoothed, smootherstep, wrap_pi};
+use crate::body::{gaussian_smoothed, smootherstep, unwrapped, wrap_pi};
 use crate::config::RetargetSection;
 
 use super::HumanFoot;
@@ -43,17 +43,6 @@ fn yaw_rotation(yaw: f64) -> UnitQuaternion<f64> {
     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
 }
 
-/// Headings unwrapped to a continuous sequence (rad).
-fn unwrapped(headings: &[f64]) -> Vec<f64> {
-    let mut out: Vec<f64> = Vec::with_capacity(headings.len());
-    for &y in headings {
-        out.push(match out.last() {
-            Some(prev) => prev + wrap_pi(y - prev),
-            None => y,
-        });
-    }
-    out
-}
 
 /// The foot point c (in the foot's heading frame, xy) that moves least while the foot's
 /// origin o_f turns by ψ_f: least squares of o_f + R(ψ_f)·c − m = 0 over the frames, for c and
